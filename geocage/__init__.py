@@ -1,0 +1,1 @@
+"""Shared library code of the geocage pipeline (caging with geodesic balls)."""

@@ -1,0 +1,227 @@
+"""Content-hashed artefact store: ``data/derived/<stage>/<key>/``.
+
+A task is (stage, the parameters it reads, the keys of its input artefacts). Its key
+hashes the stage name, the source of the stage module and of the shared modules it
+declares, the major versions of the libraries it declares, its parameters and its
+input keys, so anything that can change the result changes the key and nothing else
+does.
+
+Writes are atomic: a task writes into ``<stage>/.tmp/<key>.<pid>.<random>/`` and that
+folder is renamed into place only once complete, ``meta.json`` last. An artefact
+counts as present only when its ``meta.json`` parses and the SHA-256 of every file
+it lists matches; a damaged artefact is reported and recomputed. A lock file per key
+(``fcntl.flock``) keeps two processes from computing the same task at once.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import hashlib
+import importlib
+import importlib.metadata
+import json
+import os
+import shutil
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+
+PROJECT_ROOT = Path(__file__).resolve().parent.parent
+KEY_LENGTH = 20  # hex digits of SHA-256 kept in a key: 80 bits
+META = "meta.json"
+
+
+def canonical_json(obj) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def sha256_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def sha256_file(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def library_version(name: str) -> str:
+    try:
+        return importlib.metadata.version(name)
+    except importlib.metadata.PackageNotFoundError:
+        return "absent"
+
+
+def major_version(version: str) -> str:
+    """The part of a version whose change may change results: "0.41.0" -> "0.41", "2.4.1" -> "2".
+
+    For 0.x releases the minor number is the breaking one (semver)."""
+    parts = version.split(".")
+    return ".".join(parts[:2]) if parts[0] == "0" and len(parts) > 1 else parts[0]
+
+
+_SOURCE_HASHES: dict[str, str] = {}
+
+
+def stage_fingerprint(stage: str) -> dict:
+    """Hashes of the stage's source files and major versions of its libraries."""
+    if stage not in _SOURCE_HASHES:
+        module = importlib.import_module(f"stages.{stage}")
+        files = [Path(module.__file__)] + [PROJECT_ROOT / rel for rel in getattr(module, "SOURCES", ())]
+        digest = hashlib.sha256()
+        for path in files:
+            digest.update(path.relative_to(PROJECT_ROOT).as_posix().encode())
+            digest.update(path.read_bytes())
+        libs = {lib: major_version(library_version(lib)) for lib in getattr(module, "LIBRARIES", ())}
+        _SOURCE_HASHES[stage] = canonical_json({"source": digest.hexdigest(), "libraries": libs})
+    return json.loads(_SOURCE_HASHES[stage])
+
+
+@dataclass
+class Task:
+    """One unit of work. ``label`` names what it is about (object, sample, scale, ...)."""
+
+    stage: str
+    label: dict
+    params: dict
+    inputs: dict[str, "Task"] = field(default_factory=dict)
+    context: dict = field(default_factory=dict)  # run-time facts not in the key (a file's path)
+    key: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.key:
+            payload = {
+                "stage": self.stage,
+                "code": stage_fingerprint(self.stage),
+                "label": self.label,
+                "params": self.params,
+                "inputs": {name: task.key for name, task in sorted(self.inputs.items())},
+            }
+            self.key = sha256_bytes(canonical_json(payload).encode())[:KEY_LENGTH]
+
+    @property
+    def name(self) -> str:
+        parts = [str(self.label[k]) for k in ("object", "sample", "scale", "hand", "cage") if k in self.label]
+        return f"{self.stage}[{', '.join(parts)}]" if parts else self.stage
+
+    def spec(self, root: Path) -> dict:
+        """A plain, picklable description for a worker process."""
+        return {
+            "stage": self.stage, "key": self.key, "label": self.label, "params": self.params,
+            "inputs": {name: {"stage": t.stage, "key": t.key} for name, t in self.inputs.items()},
+            "context": self.context, "root": str(root),
+        }
+
+
+class CacheDamaged(RuntimeError):
+    pass
+
+
+class Store:
+    """The artefact folder tree under ``root`` (``data/derived``)."""
+
+    def __init__(self, root: Path | str):
+        self.root = Path(root)
+
+    def path(self, stage: str, key: str) -> Path:
+        return self.root / stage / key
+
+    def check(self, stage: str, key: str) -> str | None:
+        """None if the artefact is present and whole; else why it is not usable.
+
+        Returns "missing" when there is no artefact folder at all."""
+        folder = self.path(stage, key)
+        meta_path = folder / META
+        if not folder.is_dir():
+            return "missing"
+        try:
+            meta = json.loads(meta_path.read_text())
+            files = meta["files"]
+        except (OSError, ValueError, KeyError, TypeError):
+            return f"{meta_path} is missing or unreadable"
+        if meta.get("key") != key:
+            return f"{meta_path} belongs to key {meta.get('key')!r}"
+        for name, digest in files.items():
+            file = folder / name
+            if not file.is_file():
+                return f"{file} is missing"
+            if sha256_file(file) != digest:
+                return f"{file} does not match the hash recorded in meta.json"
+        return None
+
+    def meta(self, stage: str, key: str) -> dict:
+        return json.loads((self.path(stage, key) / META).read_text())
+
+    def discard(self, stage: str, key: str) -> None:
+        """Move a (damaged or forced) artefact out of the way, then delete it."""
+        folder = self.path(stage, key)
+        if folder.exists():
+            trash = self.root / stage / ".trash" / f"{key}.{uuid.uuid4().hex[:8]}"
+            trash.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(folder, trash)
+            shutil.rmtree(trash, ignore_errors=True)
+
+    @contextlib.contextmanager
+    def lock(self, stage: str, key: str):
+        """Exclusive per-task lock; blocks while another process holds it."""
+        lock_dir = self.root / stage / ".locks"
+        lock_dir.mkdir(parents=True, exist_ok=True)
+        with open(lock_dir / f"{key}.lock", "a+") as handle:
+            fcntl.flock(handle, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(handle, fcntl.LOCK_UN)
+
+    def new_workdir(self, stage: str, key: str) -> Path:
+        work = self.root / stage / ".tmp" / f"{key}.{os.getpid()}.{uuid.uuid4().hex[:8]}"
+        work.mkdir(parents=True)
+        return work
+
+    def commit(self, stage: str, key: str, work: Path, meta: dict) -> None:
+        """Hash the files of ``work``, write meta.json last, rename into place."""
+        files = {}
+        for file in sorted(p for p in work.rglob("*") if p.is_file()):
+            files[file.relative_to(work).as_posix()] = sha256_file(file)
+        meta = dict(meta, key=key, files=files)
+        tmp_meta = work / (META + ".tmp")
+        with open(tmp_meta, "w") as handle:
+            handle.write(json.dumps(meta, indent=1, sort_keys=True))
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp_meta, work / META)
+        final = self.path(stage, key)
+        if final.exists():
+            self.discard(stage, key)
+        os.replace(work, final)
+        _fsync_dir(final.parent)
+
+    def iter_artefacts(self):
+        """(stage, key) of every artefact folder in the store."""
+        if not self.root.is_dir():
+            return
+        for stage_dir in sorted(p for p in self.root.iterdir() if p.is_dir() and not p.name.startswith(".")):
+            for folder in sorted(stage_dir.iterdir()):
+                if folder.is_dir() and not folder.name.startswith("."):
+                    yield stage_dir.name, folder.name
+
+    def clean_tmp(self, max_age_s: float = 24 * 3600) -> None:
+        """Remove work folders of interrupted runs that are older than ``max_age_s``."""
+        now = time.time()
+        for tmp in self.root.glob("*/.tmp/*"):
+            with contextlib.suppress(OSError):
+                if now - tmp.stat().st_mtime > max_age_s:
+                    shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _fsync_dir(path: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)

@@ -1,0 +1,226 @@
+"""Typed, validated parameters: ``params.yaml`` loaded into frozen pydantic models.
+
+One model per section; every field carries a one-line description. Unknown keys,
+wrong types and out-of-range values stop the run at load time, before any work,
+with a message that names the file and the dotted key (``noise.sigma``).
+
+``-P section.key=value`` overrides are parsed as YAML scalars (``-P noise.sigma=0.02``,
+``-P experiment.scales=[1,4]``) and validated like the file itself.
+"""
+
+from __future__ import annotations
+
+import copy
+import re
+from pathlib import Path
+from typing import Literal, Union
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+PROJECT_ROOT = Path(__file__).resolve().parent.parent
+NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9_\-]{0,63}$")
+MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off")
+
+
+class ParamsError(ValueError):
+    """params.yaml (or an override) is malformed; the message names file and key."""
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+class ObjectSpec(_Section):
+    path: str = Field(description="mesh file (OBJ, PLY, STL, OFF), relative to the params file, "
+                      "or pkg:PACKAGE/relative/path for a file shipped inside an installed package")
+    normalize: Literal["bounding_sphere", "none"] = Field(
+        "bounding_sphere", description="bounding_sphere: centre of the minimal bounding sphere at 0, radius 1")
+    rotate: tuple[float, float, float] = Field(
+        (0.0, 0.0, 0.0), description="rotation (degrees about x, then y, then z) applied before normalising")
+
+
+class Experiment(_Section):
+    name: str = Field("table1", description="experiment name: recording ids and report titles derive from it")
+    objects: list[str] = Field(description="object names (keys of the objects: section) to run")
+    scales: Union[list[float], dict[str, list[float]]] = Field(
+        description="scales s (ball radius r = pi / s), one list for all objects or object name -> list")
+    samples: int = Field(10, ge=1, description="K, the number of noisy meshes per object")
+    seed: int = Field(2013, ge=0, description="master seed; every task's seed derives from it and the task")
+
+    @field_validator("objects")
+    @classmethod
+    def _objects_unique(cls, value: list[str]) -> list[str]:
+        if not value:
+            raise ValueError("must name at least one object")
+        if len(set(value)) != len(value):
+            raise ValueError(f"lists an object twice: {value}")
+        return value
+
+    @field_validator("scales")
+    @classmethod
+    def _scales_positive(cls, value):
+        lists = value.values() if isinstance(value, dict) else [value]
+        for scales in lists:
+            if not scales:
+                raise ValueError("a scale list is empty")
+            if any(s <= 0 for s in scales):
+                raise ValueError(f"scales must be > 0, got {scales}")
+        return value
+
+    def scales_for(self, name: str) -> list[float]:
+        if isinstance(self.scales, dict):
+            return list(self.scales[name])
+        return list(self.scales)
+
+
+class LoadParams(_Section):
+    merge_tolerance: float = Field(1e-10, ge=0, description="vertices closer than this (object units) are merged")
+
+
+class NoiseParams(_Section):
+    sigma: float = Field(0.01, ge=0, description="uniform noise half-width, fraction of the bounding-sphere radius")
+    min_points: int = Field(20000, ge=0, description="if the original has fewer vertices, add uniform "
+                            "surface samples up to this many points before adding noise")
+
+
+class ReconstructParams(_Section):
+    depth: int = Field(8, ge=4, le=12, description="screened Poisson octree depth")
+    point_weight: float = Field(4.0, ge=0, description="screened Poisson interpolation weight")
+    samples_per_node: float = Field(1.5, gt=0, description="screened Poisson minimum samples per octree node")
+    normal_neighbours: int = Field(20, ge=3, description="k nearest neighbours for normal estimation (open3d)")
+    orient_neighbours: int = Field(15, ge=3, description="k for consistent tangent-plane orientation (open3d)")
+
+
+class RemeshParams(_Section):
+    target_vertices: int = Field(1000, ge=100, description="vertex count of the isotropic remesh")
+    tolerance: float = Field(0.02, gt=0, le=0.05, description="accepted relative deviation from target_vertices")
+    iterations: int = Field(20, ge=1, description="remesh_botsch iterations per attempt")
+    max_attempts: int = Field(8, ge=1, description="edge-length adjustments to hit the vertex target")
+    predecimate_faces: int = Field(20000, ge=0, description="quadric-decimate the input to this many faces "
+                                   "first (topology preserving; 0 = never); speeds remeshing up")
+
+
+class Params(_Section):
+    experiment: Experiment
+    objects: dict[str, ObjectSpec]
+    load: LoadParams = LoadParams()
+    noise: NoiseParams = NoiseParams()
+    reconstruct: ReconstructParams = ReconstructParams()
+    remesh: RemeshParams = RemeshParams()
+
+    @field_validator("objects")
+    @classmethod
+    def _names_are_slugs(cls, value: dict[str, ObjectSpec]) -> dict[str, ObjectSpec]:
+        for name in value:
+            if not NAME_PATTERN.match(name):
+                raise ValueError(f"object name {name!r} must match {NAME_PATTERN.pattern} "
+                                 "(it becomes part of file names)")
+        return value
+
+
+def resolve_mesh_path(spec_path: str, base: Path) -> Path:
+    """Turn an ``objects.NAME.path`` value into a file path.
+
+    ``pkg:pymeshlab/tests/sample_meshes/bunny.obj`` resolves inside the installed
+    package ``pymeshlab``; anything else is relative to ``base`` (the params file's folder).
+    """
+    if spec_path.startswith("pkg:"):
+        package, _, rel = spec_path[4:].partition("/")
+        import importlib.util
+
+        found = importlib.util.find_spec(package)
+        if found is None or not found.submodule_search_locations:
+            raise ParamsError(f"package {package!r} of {spec_path!r} is not installed")
+        return Path(list(found.submodule_search_locations)[0]) / rel
+    path = Path(spec_path)
+    return path if path.is_absolute() else (base / path)
+
+
+def parse_override(text: str) -> tuple[list[str], object]:
+    """``"noise.sigma=0.02"`` -> (["noise", "sigma"], 0.02)."""
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip():
+        raise ParamsError(f"override {text!r} must look like section.key=value")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError as exc:
+        raise ParamsError(f"override {text!r}: value is not valid YAML ({exc})") from None
+    return key.strip().split("."), value
+
+
+def _apply_override(data: dict, keys: list[str], value: object, text: str) -> None:
+    node = data
+    for depth, key in enumerate(keys[:-1]):
+        child = node.get(key)
+        if child is None:
+            child = node[key] = {}
+        if not isinstance(child, dict):
+            raise ParamsError(f"override {text!r}: {'.'.join(keys[:depth + 1])} is not a section")
+        node = child
+    node[keys[-1]] = value
+
+
+def _format_validation_error(exc: ValidationError, source: str) -> str:
+    lines = [f"{source}: invalid parameters"]
+    for err in exc.errors():
+        loc = ".".join(str(p) for p in err["loc"])
+        got = err.get("input")
+        got_text = "" if isinstance(got, dict) else f" (got {got!r})"
+        msg = err["msg"]
+        if err["type"] == "extra_forbidden":
+            msg = "unknown key"
+        lines.append(f"  {loc}: {msg}{got_text}")
+    return "\n".join(lines)
+
+
+def load_params(path: Path | str, overrides: list[str] = ()) -> tuple[Params, Path]:
+    """Read, override and validate a params file.
+
+    Returns the validated model and the folder relative paths resolve against.
+    Raises ParamsError with a message naming the file and key on any problem.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ParamsError(f"{path}: params file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise ParamsError(f"{path}: not valid YAML ({exc})") from None
+    if not isinstance(data, dict):
+        raise ParamsError(f"{path}: top level must be a mapping of sections")
+    data = copy.deepcopy(data)
+    for text in overrides:
+        keys, value = parse_override(text)
+        _apply_override(data, keys, value, text)
+    try:
+        params = Params.model_validate(data)
+    except ValidationError as exc:
+        raise ParamsError(_format_validation_error(exc, str(path))) from None
+    base = path.resolve().parent
+    _check_objects(params, base, path)
+    return params, base
+
+
+def _check_objects(params: Params, base: Path, source: Path) -> None:
+    exp = params.experiment
+    for name in exp.objects:
+        if name not in params.objects:
+            raise ParamsError(f"{source}: experiment.objects names {name!r}, which is not in objects: "
+                              f"(known: {sorted(params.objects)})")
+    if isinstance(exp.scales, dict):
+        missing = [n for n in exp.objects if n not in exp.scales]
+        if missing:
+            raise ParamsError(f"{source}: experiment.scales has no entry for {missing}")
+        unknown = [n for n in exp.scales if n not in params.objects]
+        if unknown:
+            raise ParamsError(f"{source}: experiment.scales names unknown objects {unknown}")
+    for name in exp.objects:
+        spec = params.objects[name]
+        file = resolve_mesh_path(spec.path, base)
+        key = f"objects.{name}.path"
+        if file.suffix.lower() not in MESH_SUFFIXES:
+            raise ParamsError(f"{source}: {key}: {file} is not a mesh file "
+                              f"(expected one of {', '.join(MESH_SUFFIXES)})")
+        if not file.is_file():
+            raise ParamsError(f"{source}: {key}: mesh file {file} not found")

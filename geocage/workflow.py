@@ -1,0 +1,322 @@
+"""The task graph of the experiment and the scheduler that runs it.
+
+``build_graph`` turns validated params into tasks (see ../shared/DESIGN.md):
+
+    load(o) -> noise(o, k) -> reconstruct(o, k) -> remesh(o, k) -> scores(o, k, s)
+
+The K noisy meshes of an object are made once and reused for every scale.
+``run_graph`` computes what is not cached, in dependency order, in this process or
+a pool of worker processes; a failed task blocks only the tasks that need its output.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import hashlib
+import importlib
+import os
+import shutil
+import sys
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import recording
+from .cache import PROJECT_ROOT, Store, Task, canonical_json, library_version, sha256_file
+from .params import Params, resolve_mesh_path
+
+STAGES = ["load", "noise", "reconstruct", "remesh", "scores"]
+LIBRARIES_RECORDED = ("numpy", "scipy", "trimesh", "open3d", "pymeshlab", "gpytoolbox",
+                      "potpourri3d", "coacd", "pybullet", "rerun-sdk")
+TEST_DELAY_ENV = "GEOCAGE_TEST_DELAY"  # "stage=seconds": tests only, to kill a task mid-write
+
+
+class StageError(RuntimeError):
+    """A stage met input it cannot work with; the message says which and why."""
+
+
+@dataclass
+class StageContext:
+    """What a stage runner sees: its parameters, input folders, an output folder, a recording."""
+
+    stage: str
+    label: dict
+    params: dict
+    context: dict
+    inputs: dict[str, Path]
+    out: Path
+    rec: object
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def entity(self) -> str:
+        """Entity path of this task in the object's recording: ``stage/k03/s4/...``."""
+        parts = [self.stage]
+        if "sample" in self.label:
+            parts.append(f"k{self.label['sample']:02d}")
+        if "scale" in self.label:
+            parts.append(f"s{self.label['scale']:g}")
+        parts += [str(self.label[k]) for k in ("hand", "cage") if k in self.label]
+        return "/".join(parts)
+
+    def warn(self, message: str) -> None:
+        self.warnings.append(message)
+
+
+def derive_seed(*parts) -> int:
+    """A 32-bit seed from the master seed and a task's identity (never from time or order)."""
+    return int(hashlib.sha256(canonical_json(list(parts)).encode()).hexdigest()[:8], 16)
+
+
+def build_graph(params: Params, base: Path) -> list[Task]:
+    """All tasks of the experiment, inputs before the tasks that read them."""
+    exp = params.experiment
+    tasks: list[Task] = []
+    for obj in exp.objects:
+        spec = params.objects[obj]
+        mesh_file = resolve_mesh_path(spec.path, base)
+        load = Task("load", {"object": obj},
+                    {**params.load.model_dump(), "normalize": spec.normalize, "rotate": list(spec.rotate),
+                     "file_sha256": sha256_file(mesh_file)},
+                    context={"path": str(mesh_file)})
+        tasks.append(load)
+        for k in range(1, exp.samples + 1):
+            noise = Task("noise", {"object": obj, "sample": k},
+                         {**params.noise.model_dump(), "seed": derive_seed(exp.seed, obj, k)},
+                         {"original": load})
+            recon = Task("reconstruct", {"object": obj, "sample": k}, params.reconstruct.model_dump(),
+                         {"points": noise})
+            remesh = Task("remesh", {"object": obj, "sample": k}, params.remesh.model_dump(),
+                          {"mesh": recon})
+            tasks += [noise, recon, remesh]
+            if hasattr(params, "scores"):
+                for s in exp.scales_for(obj):
+                    tasks.append(Task("scores", {"object": obj, "sample": k, "scale": s},
+                                      {**params.scores.model_dump(), "scale": s}, {"mesh": remesh}))
+    return tasks
+
+
+def execute(spec: dict, force: bool = False) -> dict:
+    """Compute one task in this process and commit its artefact atomically.
+
+    Holds the task's lock throughout, so a second process waiting for the same key
+    finds the finished artefact instead of computing it again."""
+    store = Store(spec["root"])
+    stage, key = spec["stage"], spec["key"]
+    with store.lock(stage, key):
+        if not force and store.check(stage, key) is None:
+            return {"status": "cached"}
+        work = store.new_workdir(stage, key)
+        try:
+            module = importlib.import_module(f"stages.{stage}")
+            rec = recording.open_recording(work / "recording.rrd", spec["label"].get("object", "experiment"))
+            ctx = StageContext(stage, spec["label"], spec["params"], spec.get("context", {}),
+                               {n: store.path(i["stage"], i["key"]) for n, i in spec["inputs"].items()},
+                               work, rec)
+            start = time.perf_counter()
+            try:
+                summary = module.run(ctx) or {}
+            finally:
+                recording.close_recording(rec)
+            wall = time.perf_counter() - start
+            _test_delay(stage)
+            meta = {
+                "stage": stage, "label": spec["label"], "params": spec["params"],
+                "inputs": {n: i["key"] for n, i in spec["inputs"].items()},
+                "libraries": {lib: library_version(lib) for lib in LIBRARIES_RECORDED},
+                "python": sys.version.split()[0], "wall_time": wall,
+                "warnings": ctx.warnings, "summary": summary,
+            }
+            store.commit(stage, key, work, meta)
+        except BaseException:
+            shutil.rmtree(work, ignore_errors=True)
+            raise
+    return {"status": "computed", "wall_time": wall, "warnings": ctx.warnings}
+
+
+def _test_delay(stage: str) -> None:
+    value = os.environ.get(TEST_DELAY_ENV, "")
+    name, _, seconds = value.partition("=")
+    if name == stage and seconds:
+        time.sleep(float(seconds))
+
+
+def _execute_safely(spec: dict, force: bool) -> dict:
+    """Worker entry point: turn any exception into a message the parent can print."""
+    try:
+        return execute(spec, force)
+    except (StageError, ValueError, RuntimeError, OSError) as exc:
+        return {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+    except Exception as exc:  # unexpected: keep the traceback tail for the report
+        tail = "".join(traceback.format_exception(exc)[-3:]).strip()
+        return {"status": "failed", "error": f"{type(exc).__name__}: {exc}\n{tail}"}
+
+
+class _InlineExecutor(cf.Executor):
+    """Runs each submitted call at once in this process."""
+
+    def submit(self, fn, /, *args, **kwargs):
+        future: cf.Future = cf.Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller through the future
+            future.set_exception(exc)
+        return future
+
+
+@dataclass
+class RunReport:
+    computed: dict[str, int] = field(default_factory=dict)
+    cached: dict[str, int] = field(default_factory=dict)
+    failed: list[tuple[str, str]] = field(default_factory=list)
+    blocked: list[tuple[str, str]] = field(default_factory=list)
+    warnings: list[tuple[str, str]] = field(default_factory=list)
+    damaged: list[tuple[str, str]] = field(default_factory=list)
+
+    def count(self, table: dict, stage: str) -> None:
+        table[stage] = table.get(stage, 0) + 1
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed and not self.blocked
+
+
+def select(tasks: list[Task], until: str | None = None, only: str | None = None) -> list[Task]:
+    if only:
+        return [t for t in tasks if t.stage == only]
+    if until:
+        last = STAGES.index(until)
+        return [t for t in tasks if STAGES.index(t.stage) <= last]
+    return list(tasks)
+
+
+def plan(tasks: list[Task], store: Store, force_stages: set[str] | None, report: RunReport) -> list[Task]:
+    """The tasks that need computing (missing, damaged or forced), in graph order."""
+    todo = []
+    for task in tasks:
+        forced = force_stages is not None and (not force_stages or task.stage in force_stages)
+        problem = store.check(task.stage, task.key)
+        if problem not in (None, "missing"):
+            report.damaged.append((task.name, problem))
+        if forced or problem is not None:
+            todo.append(task)
+    return todo
+
+
+def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None = None, jobs: int = 1,
+              executor: cf.Executor | None = None, progress: bool = True, log=print) -> RunReport:
+    """Compute every task of ``tasks`` that is not cached; return counts and failures."""
+    report = RunReport()
+    todo = plan(tasks, store, force_stages, report)
+    for name, problem in report.damaged:
+        log(f"warning: damaged artefact for {name}: {problem}; recomputing it")
+    todo_keys = {t.key for t in todo}
+    for task in tasks:
+        if task.key not in todo_keys:
+            report.count(report.cached, task.stage)
+    forced = {t.key for t in todo if force_stages is not None and (not force_stages or t.stage in force_stages)}
+    waiting = {t.key: t for t in todo}
+    failed_keys: set[str] = set()
+    running: dict[cf.Future, Task] = {}
+    own_executor = executor is None
+    if executor is None:
+        executor = _InlineExecutor() if jobs <= 1 else cf.ProcessPoolExecutor(max_workers=jobs)
+    bar = _progress_bar(len(todo), progress)
+
+    def ready(task: Task) -> bool:
+        return all(dep.key not in waiting and not _running_key(running, dep.key) for dep in task.inputs.values())
+
+    try:
+        while waiting or running:
+            for key, task in list(waiting.items()):
+                if any(dep.key in failed_keys for dep in task.inputs.values()):
+                    del waiting[key]
+                    failed_keys.add(key)
+                    report.blocked.append((task.name, "an input task failed"))
+                    bar.update(1)
+                elif ready(task):
+                    missing = [d.name for d in task.inputs.values() if store.check(d.stage, d.key) is not None]
+                    del waiting[key]
+                    if missing:
+                        failed_keys.add(key)
+                        report.blocked.append((task.name, f"inputs not computed: {', '.join(missing)}"))
+                        bar.update(1)
+                        continue
+                    spec = task.spec(store.root)
+                    running[executor.submit(_execute_safely, spec, key in forced)] = task
+            if not running:
+                continue
+            done, _ = cf.wait(list(running), return_when=cf.FIRST_COMPLETED)
+            for future in done:
+                task = running.pop(future)
+                result = future.result()
+                bar.update(1)
+                bar.set_postfix_str(task.name, refresh=False)
+                if result["status"] == "failed":
+                    failed_keys.add(task.key)
+                    report.failed.append((task.name, result["error"]))
+                    log(f"error: {task.name}: {result['error']}")
+                    continue
+                report.count(report.computed if result["status"] == "computed" else report.cached, task.stage)
+                for message in result.get("warnings", []):
+                    report.warnings.append((task.name, message))
+                    log(f"warning: {task.name}: {message}")
+    except KeyboardInterrupt:
+        for future in running:
+            future.cancel()
+        raise
+    finally:
+        bar.close()
+        if own_executor:
+            executor.shutdown(wait=True, cancel_futures=True)
+    return report
+
+
+def _running_key(running: dict, key: str) -> bool:
+    return any(t.key == key for t in running.values())
+
+
+def _progress_bar(total: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="task", desc="tasks", disable=not enabled or total == 0,
+                dynamic_ncols=True, file=sys.stderr)
+
+
+def summary_lines(tasks: list[Task], report: RunReport) -> list[str]:
+    lines = []
+    for stage in STAGES:
+        if not any(t.stage == stage for t in tasks):
+            continue
+        line = f"{stage}: {report.computed.get(stage, 0)} computed, {report.cached.get(stage, 0)} cached"
+        failed = sum(1 for name, _ in report.failed if name.startswith(stage + "["))
+        blocked = sum(1 for name, _ in report.blocked if name.startswith(stage + "["))
+        if failed:
+            line += f", {failed} failed"
+        if blocked:
+            line += f", {blocked} blocked"
+        lines.append(line)
+    return lines
+
+
+def merge_object_recordings(tasks: list[Task], store: Store, out_dir: Path, experiment: str) -> list[Path]:
+    """One ``<object>.rrd`` under ``out_dir`` holding every present task recording of that object."""
+    by_object: dict[str, list[Path]] = {}
+    for task in tasks:
+        rrd = store.path(task.stage, task.key) / "recording.rrd"
+        if "object" in task.label and rrd.is_file():
+            by_object.setdefault(task.label["object"], []).append(rrd)
+    written = []
+    for obj, paths in by_object.items():
+        target = out_dir / f"{obj}.rrd"
+        recording.merge_recordings(paths, target, recording_id=f"{experiment}/{obj}")
+        written.append(target)
+    return written
+
+
+def relative(path: Path) -> str:
+    try:
+        return str(Path(path).resolve().relative_to(PROJECT_ROOT))
+    except ValueError:
+        return str(path)

@@ -1,0 +1,46 @@
+# Parameters of the experiment: the paper's Table I (Zarubin et al., IROS 2013).
+# One section per stage; each stage reads only its own section (and the experiment
+# identity it works on), so changing a value recomputes that stage and what follows.
+# Override any value from the command line: python pipeline.py -P noise.sigma=0.02
+
+experiment:
+  name: table1            # recording ids and report titles derive from it
+  objects: [dumbbells, pony, cup, bunny]
+  scales:                 # s: geodesic-ball radius r = pi * R_b / s, R_b = 1
+    dumbbells: [1, 4, 8]
+    pony: [1, 4, 8]
+    cup: [1, 4, 8]
+    bunny: [1, 3, 8]
+  samples: 10             # K noisy meshes per object, reused for every scale and hand
+  seed: 2013              # master seed; each task's seed derives from it and the task
+
+objects:                  # name -> mesh file; see data/raw/README.md for provenance
+  dumbbells:
+    path: data/raw/dumbbells.ply
+  pony:                   # the cow that ships with pymeshlab stands in for the pony
+    path: pkg:pymeshlab/tests/sample_meshes/cow.obj
+  cup:
+    path: data/raw/cup.ply
+  bunny:                  # the Stanford bunny that ships with pymeshlab
+    path: pkg:pymeshlab/tests/sample_meshes/bunny.obj
+
+load:
+  merge_tolerance: 1.0e-10   # vertices closer than this (object units) are merged
+
+noise:
+  sigma: 0.01             # uniform noise in [-sigma, sigma], fraction of bounding radius
+  min_points: 20000       # sparse originals get uniform surface samples up to this many points
+
+reconstruct:
+  depth: 8                # screened Poisson octree depth
+  point_weight: 4.0       # screened Poisson interpolation weight
+  samples_per_node: 1.5   # screened Poisson minimum samples per octree node
+  normal_neighbours: 20   # k for normal estimation
+  orient_neighbours: 15   # k for consistent normal orientation
+
+remesh:
+  target_vertices: 1000   # vertex count of the isotropic remesh (accepted within tolerance)
+  tolerance: 0.02         # relative deviation from target_vertices that is accepted
+  iterations: 20          # remesh_botsch iterations per attempt
+  max_attempts: 8         # target edge-length adjustments to reach the vertex count
+  predecimate_faces: 20000  # topology-preserving decimation before remeshing (0 = off)

@@ -1,0 +1,100 @@
+#!/usr/bin/env python
+"""Run the caging experiment: noise -> reconstruct -> remesh -> scores -> ... (cached).
+
+    python pipeline.py                      # everything, with params.yaml
+    python pipeline.py --until remesh       # stop after a stage
+    python pipeline.py --dry-run            # what would be computed, computing nothing
+    python pipeline.py -P noise.sigma=0.02  # override a parameter
+
+Artefacts go to data/derived/<stage>/<key>/; a rerun computes only what changed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from geocage.cache import Store
+from geocage.params import PROJECT_ROOT, ParamsError, load_params
+from geocage.workflow import STAGES, build_graph, merge_object_recordings, plan, relative, run_graph, \
+    select, summary_lines, RunReport
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--params", default=str(PROJECT_ROOT / "params.yaml"), help="parameter file")
+    parser.add_argument("-P", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                        help="override one parameter (repeatable); the value is read as YAML")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--until", choices=STAGES, help="stop after this stage")
+    group.add_argument("--only", choices=STAGES, help="run only this stage (its inputs must be cached)")
+    parser.add_argument("--force", nargs="?", const="", default=None, metavar="STAGE",
+                        help="recompute STAGE (or every selected stage) even if cached")
+    parser.add_argument("--dry-run", action="store_true", help="list what would be computed; compute nothing")
+    parser.add_argument("--jobs", "-j", type=int, default=os.cpu_count() or 1,
+                        help="worker processes (default: number of cores)")
+    parser.add_argument("--store", default=str(PROJECT_ROOT / "data" / "derived"), help="artefact folder")
+    parser.add_argument("--reports", default=str(PROJECT_ROOT / "reports"), help="report folder")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    if args.force and args.force not in STAGES:
+        parser.error(f"--force: unknown stage {args.force!r} (choose from {', '.join(STAGES)})")
+    if args.jobs < 1:
+        parser.error("--jobs must be >= 1")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        params, base = load_params(args.params, args.overrides)
+    except ParamsError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    store = Store(args.store)
+    tasks = select(build_graph(params, base), until=args.until, only=args.only)
+    force = None if args.force is None else ({args.force} if args.force else set())
+
+    if args.dry_run:
+        report = RunReport()
+        todo = plan(tasks, store, force, report)
+        todo_keys = {t.key for t in todo}
+        for task in todo:
+            print(f"would compute {task.name} -> {relative(store.path(task.stage, task.key))}")
+        for name, problem in report.damaged:
+            print(f"damaged: {name}: {problem}")
+        for stage in STAGES:
+            stage_tasks = [t for t in tasks if t.stage == stage]
+            if stage_tasks:
+                n = sum(t.key in todo_keys for t in stage_tasks)
+                print(f"{stage}: {n} to compute, {len(stage_tasks) - n} cached")
+        return 0
+
+    store.clean_tmp()
+    try:
+        report = run_graph(tasks, store, force_stages=force, jobs=args.jobs,
+                           progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr))
+    except KeyboardInterrupt:
+        print("interrupted: finished artefacts are kept; rerun to continue", file=sys.stderr)
+        return 130
+    try:
+        for path in merge_object_recordings(tasks, store, Path(args.reports) / "recordings",
+                                            params.experiment.name):
+            print(f"recording: {relative(path)}")
+    except RuntimeError as exc:
+        print(f"warning: {exc}", file=sys.stderr)
+    for line in summary_lines(tasks, report):
+        print(line)
+    if report.failed or report.blocked:
+        print(f"\n{len(report.failed)} task(s) failed, {len(report.blocked)} not run because of them:",
+              file=sys.stderr)
+        for name, error in report.failed:
+            print(f"  FAILED {name}: {error}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

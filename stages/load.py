@@ -1,0 +1,55 @@
+"""load: read an object's mesh file, check it and normalise it.
+
+Output ``mesh.ply``: the original object, rotated as asked and moved so that its
+minimal bounding sphere has centre 0 and radius R_b = 1 (object units). Every later
+geometry stage works in these units; the simulation scales them to metres.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+
+from geocage import recording
+from geocage.meshio import load_user_mesh, topology, write_ply
+
+SOURCES = ("geocage/meshio.py",)
+LIBRARIES = ("trimesh",)
+
+
+def rotation_matrix(degrees_xyz) -> np.ndarray:
+    """(3, 3) rotation: about x, then y, then z, angles in degrees."""
+    ax, ay, az = np.radians(np.asarray(degrees_xyz, dtype=np.float64))
+    rx = np.array([[1, 0, 0], [0, np.cos(ax), -np.sin(ax)], [0, np.sin(ax), np.cos(ax)]])
+    ry = np.array([[np.cos(ay), 0, np.sin(ay)], [0, 1, 0], [-np.sin(ay), 0, np.cos(ay)]])
+    rz = np.array([[np.cos(az), -np.sin(az), 0], [np.sin(az), np.cos(az), 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def normalise(vertices: np.ndarray, method: str = "bounding_sphere", rotate=(0, 0, 0)):
+    """Rotate, then centre and scale ``vertices`` (n, 3) to the unit bounding sphere.
+
+    Returns (vertices (n, 3), centre (3,), radius) where centre and radius are those
+    of the minimal bounding sphere of the rotated input (trimesh.nsphere)."""
+    rotated = np.asarray(vertices, dtype=np.float64) @ rotation_matrix(rotate).T
+    if method == "none":
+        return rotated, np.zeros(3), 1.0
+    centre, radius = trimesh.nsphere.minimum_nsphere(rotated)
+    if not radius > 0:
+        raise ValueError("the mesh has zero extent: all vertices coincide")
+    return (rotated - centre) / radius, np.asarray(centre), float(radius)
+
+
+def run(ctx) -> dict:
+    path = ctx.context["path"]
+    vertices, faces = load_user_mesh(path, ctx.params["merge_tolerance"])
+    topo = topology(vertices, faces)
+    if not topo.closed_manifold:
+        ctx.warn(f"{path}: not a closed manifold surface ({topo.boundary_edges} boundary edges, "
+                 f"{topo.nonmanifold_edges} non-manifold edges); later stages work on its reconstruction")
+    if topo.components > 1:
+        ctx.warn(f"{path}: has {topo.components} connected components; all are kept as one object")
+    unit, centre, radius = normalise(vertices, ctx.params["normalize"], ctx.params["rotate"])
+    write_ply(ctx.out / "mesh.ply", unit, faces)
+    recording.log_mesh(ctx.rec, f"{ctx.entity}/original", unit, faces)
+    return {**topo.as_dict(), "source": str(path), "source_centre": centre.tolist(), "source_radius": radius}

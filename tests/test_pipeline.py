@@ -1,0 +1,166 @@
+"""The cached pipeline: reruns, invalidation, interrupted writes, bad params, bad meshes, recordings."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_pipeline, stage_counts, write_params
+from geocage.cache import Store
+from geocage.recording import recording_entities
+
+
+def test_rerun_computes_nothing_and_param_change_recomputes_only_downstream(tmp_path, capsys):
+    params = write_params(tmp_path, ["cup"], samples=2)
+    store = tmp_path / "derived"
+    assert run_pipeline(params, store, "--until", "remesh") == 0
+    first = stage_counts(capsys.readouterr().out)
+    assert first == {"load": (1, 0), "noise": (2, 0), "reconstruct": (2, 0), "remesh": (2, 0)}
+
+    assert run_pipeline(params, store, "--until", "remesh") == 0
+    second = stage_counts(capsys.readouterr().out)
+    assert second == {"load": (0, 1), "noise": (0, 2), "reconstruct": (0, 2), "remesh": (0, 2)}
+
+    assert run_pipeline(params, store, "--until", "remesh", "-P", "remesh.iterations=8") == 0
+    third = stage_counts(capsys.readouterr().out)
+    assert third == {"load": (0, 1), "noise": (0, 2), "reconstruct": (0, 2), "remesh": (2, 0)}
+
+    # --force STAGE recomputes that stage only; --dry-run computes nothing
+    assert run_pipeline(params, store, "--until", "remesh", "--force", "noise") == 0
+    assert stage_counts(capsys.readouterr().out)["noise"] == (2, 0)
+    assert run_pipeline(params, store, "--dry-run", "-P", "noise.sigma=0.02") == 0
+    out = capsys.readouterr().out
+    assert "noise: 2 to compute, 0 cached" in out and "load: 0 to compute, 1 cached" in out
+    assert len(list((store / "noise").glob("[0-9a-f]*"))) == 2  # nothing new was written
+
+
+def test_artefacts_are_ply_json_and_meta_records_figures(tmp_path):
+    params = write_params(tmp_path, ["cup"])
+    store = tmp_path / "derived"
+    assert run_pipeline(params, store, "--until", "remesh") == 0
+    [folder] = list((store / "remesh").glob("[0-9a-f]*"))
+    meta = json.loads((folder / "meta.json").read_text())
+    assert set(meta["files"]) == {"mesh.ply", "recording.rrd"}
+    summary = meta["summary"]
+    for key in ("vertices", "edge_mean", "edge_std", "edge_max_deviation", "euler", "watertight", "genus"):
+        assert key in summary
+    assert meta["libraries"]["gpytoolbox"] != "absent"
+    assert (folder / "mesh.ply").read_bytes().startswith(b"ply\nformat binary_little_endian")
+
+
+def test_noise_is_deterministic_per_seed_object_and_sample(tmp_path):
+    params = write_params(tmp_path, ["cup"], samples=2)
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert run_pipeline(params, a, "--until", "noise") == 0
+    assert run_pipeline(params, b, "--until", "noise") == 0
+    files_a = sorted((a / "noise").glob("*/points.ply"))
+    files_b = sorted((b / "noise").glob("*/points.ply"))
+    assert [f.read_bytes() for f in files_a] == [f.read_bytes() for f in files_b]
+    assert files_a[0].read_bytes() != files_a[1].read_bytes()  # samples differ
+
+
+def test_killed_task_leaves_nothing_that_is_trusted(tmp_path):
+    params = write_params(tmp_path, ["cup"])
+    store = tmp_path / "derived"
+    env = dict(os.environ, GEOCAGE_TEST_DELAY="remesh=60")
+    cmd = [sys.executable, str(ROOT / "pipeline.py"), "--params", str(params), "--store", str(store),
+           "--reports", str(tmp_path / "reports"), "--jobs", "1", "--no-progress", "--until", "remesh"]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((store / "remesh" / ".tmp").glob("*/mesh.ply")):
+        time.sleep(0.2)
+    assert list((store / "remesh" / ".tmp").glob("*/mesh.ply")), "remesh never started writing"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not list((store / "remesh").glob("[0-9a-f]*")), "a killed task left an artefact"
+    result = subprocess.run(cmd[:-2] + ["--until", "remesh"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    counts = stage_counts(result.stdout)
+    assert counts["remesh"] == (1, 0) and counts["reconstruct"] == (0, 1)
+
+
+def test_damaged_artefact_is_detected_and_recomputed(tmp_path, capsys):
+    params = write_params(tmp_path, ["cup"])
+    store = tmp_path / "derived"
+    assert run_pipeline(params, store, "--until", "remesh") == 0
+    capsys.readouterr()
+    [mesh] = list((store / "reconstruct").glob("*/mesh.ply"))
+    data = mesh.read_bytes()
+    mesh.write_bytes(data[: len(data) // 2])
+    assert Store(store).check("reconstruct", mesh.parent.name) is not None
+    assert run_pipeline(params, store, "--until", "remesh") == 0
+    captured = capsys.readouterr()
+    assert "damaged artefact for reconstruct[cup, 1]" in captured.err
+    assert stage_counts(captured.out)["reconstruct"] == (1, 0)
+    assert mesh.read_bytes() == data  # recomputed identically
+
+
+@pytest.mark.parametrize("override, expected", [
+    ("noise.sigmaa=0.1", "noise.sigmaa: unknown key"),
+    ("noise.sigma=abc", "noise.sigma: Input should be a valid number"),
+    ("noise.sigma=-1", "noise.sigma: Input should be greater than or equal to 0"),
+    ("experiment.samples=0", "experiment.samples: Input should be greater than or equal to 1"),
+    ("remesh.target_vertices=50", "remesh.target_vertices: Input should be greater than or equal to 100"),
+    ("experiment.scales=[1,-2]", "experiment.scales"),
+    ("experiment.objects=[cup,teapot]", "'teapot', which is not in objects"),
+    ("objects.cup.path=nowhere/cup.ply", "objects.cup.path: mesh file"),
+])
+def test_bad_params_stop_before_any_work(tmp_path, capsys, override, expected):
+    params = write_params(tmp_path, ["cup"])
+    store = tmp_path / "derived"
+    assert run_pipeline(params, store, "-P", override) == 2
+    err = capsys.readouterr().err
+    assert expected in err and str(params) in err
+    assert not store.exists()
+
+
+def test_bad_mesh_fails_alone_and_run_exits_nonzero(tmp_path, capsys):
+    garbage = tmp_path / "garbage.ply"
+    garbage.write_bytes(os.urandom(2000))
+    nan_mesh = tmp_path / "nan.obj"
+    nan_mesh.write_text("v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n")
+    empty = tmp_path / "empty.stl"
+    empty.write_bytes(b"")
+    specs = {"garbage": {"path": str(garbage)}, "nanmesh": {"path": str(nan_mesh)}, "empty": {"path": str(empty)}}
+    params = write_params(tmp_path, ["garbage", "cup", "nanmesh", "empty"], object_specs=specs)
+    store = tmp_path / "derived"
+    assert run_pipeline(params, store, "--until", "noise") == 1
+    captured = capsys.readouterr()
+    assert "load: 1 computed" in captured.out and "noise: 1 computed" in captured.out
+    assert f"{garbage}: cannot be read as a mesh" in captured.err
+    assert f"{nan_mesh}: 1 vertices have NaN or infinite coordinates" in captured.err
+    assert f"{empty}: mesh file is empty" in captured.err
+    assert "FAILED load[garbage]" in captured.err
+
+
+def test_open_surface_gets_a_warning_naming_it(tmp_path, capsys):
+    import trimesh
+
+    open_box = trimesh.creation.box().subdivide()
+    open_box.update_faces(np.arange(len(open_box.faces)) > 3)
+    path = tmp_path / "open_box.obj"
+    open_box.export(path)
+    params = write_params(tmp_path, ["openbox"], object_specs={"openbox": {"path": str(path)}})
+    assert run_pipeline(params, tmp_path / "derived", "--until", "load") == 0
+    assert f"{path}: not a closed manifold surface" in capsys.readouterr().err
+
+
+def test_recordings_hold_the_stage_entities_and_merge_per_object(tmp_path):
+    params = write_params(tmp_path, ["cup"])
+    store, reports = tmp_path / "derived", tmp_path / "reports"
+    assert run_pipeline(params, store, "--until", "remesh", reports=reports) == 0
+    merged = reports / "recordings" / "cup.rrd"
+    entities = recording_entities(merged)
+    for entity in ("/load/original", "/noise/k01/points", "/reconstruct/k01/mesh", "/remesh/k01/mesh",
+                   "/remesh/k01/edge_lengths"):
+        assert entity in entities, entities
+    [task_rrd] = list((store / "remesh").glob("*/recording.rrd"))
+    assert recording_entities(task_rrd) == {"/remesh/k01/mesh", "/remesh/k01/edge_lengths"}
