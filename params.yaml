@@ -29,9 +29,11 @@ load:
 
 noise:
   sigma: 0.01             # uniform noise in [-sigma, sigma], fraction of bounding radius
-  min_points: 20000       # sparse originals get uniform surface samples up to this many points
+  min_points: 40000       # originals with fewer vertices get uniform surface samples up to this many
+                          # points (20,000 let normal orientation cross the cup's thin wall)
 
 reconstruct:
+  normals: estimate       # estimate (open3d, from the noisy points) | carried (the original's normals)
   depth: 8                # screened Poisson octree depth
   point_weight: 4.0       # screened Poisson interpolation weight
   samples_per_node: 1.5   # screened Poisson minimum samples per octree node

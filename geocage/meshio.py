@@ -63,6 +63,24 @@ def read_ply(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return vertices, faces
 
 
+def read_ply_normals(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    """Points (n, 3) and their normals (n, 3), or None, of a PLY from :func:`write_ply`."""
+    with open(path, "rb") as handle:
+        header = []
+        while not header or header[-1] != "end_header":
+            line = handle.readline()
+            if not line:
+                raise ValueError(f"{path}: PLY header has no end_header")
+            header.append(line.decode("ascii", "replace").strip())
+        names = [h.split()[-1] for h in header if h.startswith("property double")]
+        count = next(int(h.split()[-1]) for h in header if h.startswith("element vertex"))
+        data = np.frombuffer(handle.read(count * 8 * len(names)), dtype="<f8").reshape(count, len(names))
+    points = data[:, [names.index(c) for c in ("x", "y", "z")]].astype(np.float64)
+    if "nx" not in names:
+        return points, None
+    return points, data[:, [names.index(c) for c in ("nx", "ny", "nz")]].astype(np.float64)
+
+
 @dataclass(frozen=True)
 class Topology:
     """Counts that say whether a triangle mesh is a closed manifold surface."""

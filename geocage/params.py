@@ -80,11 +80,14 @@ class LoadParams(_Section):
 
 class NoiseParams(_Section):
     sigma: float = Field(0.01, ge=0, description="uniform noise half-width, fraction of the bounding-sphere radius")
-    min_points: int = Field(20000, ge=0, description="if the original has fewer vertices, add uniform "
+    min_points: int = Field(40000, ge=0, description="if the original has fewer vertices, add uniform "
                             "surface samples up to this many points before adding noise")
 
 
 class ReconstructParams(_Section):
+    normals: Literal["estimate", "carried"] = Field(
+        "estimate", description="estimate: open3d normals from the noisy points; carried: the normals "
+        "of the original surface that each point came from")
     depth: int = Field(8, ge=4, le=12, description="screened Poisson octree depth")
     point_weight: float = Field(4.0, ge=0, description="screened Poisson interpolation weight")
     samples_per_node: float = Field(1.5, gt=0, description="screened Poisson minimum samples per octree node")

@@ -1,10 +1,12 @@
 """reconstruct: a closed, manifold surface from the noisy point cloud.
 
-1. Normals: open3d estimates them from k nearest neighbours and orients them
+1. Normals (``normals: estimate``, the default): open3d estimates them from k nearest neighbours and orients them
    consistently (tangent-plane propagation). Propagation fixes orientation only up to
    a global sign, so the sign is chosen by the extreme points: the points farthest
    along +-x, +-y, +-z lie on the convex hull, where the outward normal must point
-   outwards.
+   outwards. With ``normals: carried`` the points keep the normals of the surface they
+   were sampled from (what MeshLab keeps when faces are removed, and very likely what
+   the paper's Poisson step saw); see the README for what each does to the genus.
 2. Screened Poisson reconstruction (MeshLab's, through pymeshlab: the tool the paper
    used), single-threaded so that the result is deterministic.
 3. Only the largest connected component is kept (Poisson leaves small blobs), then the
@@ -17,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from geocage import recording
-from geocage.meshio import read_ply, topology, write_ply
+from geocage.meshio import read_ply, read_ply_normals, topology, write_ply
 
 SOURCES = ("geocage/meshio.py",)
 LIBRARIES = ("open3d", "pymeshlab")
@@ -93,19 +95,27 @@ def repair_manifold(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray
     return np.asarray(mesh.vertex_matrix(), dtype=np.float64), np.asarray(mesh.face_matrix(), dtype=np.int64)
 
 
-def reconstruct_surface(points: np.ndarray, *, depth: int = 8, point_weight: float = 4.0,
+def reconstruct_surface(points: np.ndarray, carried_normals: np.ndarray | None = None, *,
+                        normals: str = "estimate", depth: int = 8, point_weight: float = 4.0,
                         samples_per_node: float = 1.5, normal_neighbours: int = 20,
                         orient_neighbours: int = 15) -> tuple[np.ndarray, np.ndarray, dict]:
     """Closed manifold triangle mesh from a noisy point cloud (n, 3).
 
-    Returns vertices (v, 3) float64, faces (f, 3) int64 and a dict of what was done.
-    Raises ReconstructionError when no closed manifold surface can be made."""
-    normals = estimate_normals(points, normal_neighbours, orient_neighbours)
-    vertices, faces = screened_poisson(points, normals, depth, point_weight, samples_per_node)
+    ``normals="estimate"`` estimates normals from the points; ``"carried"`` uses
+    ``carried_normals`` (n, 3). Returns vertices (v, 3) float64, faces (f, 3) int64 and a
+    dict of what was done. Raises ReconstructionError when no closed manifold surface
+    can be made."""
+    if normals == "carried":
+        if carried_normals is None or len(carried_normals) != len(points):
+            raise ReconstructionError("normals: carried, but the point cloud has no normals")
+        point_normals = np.asarray(carried_normals, dtype=np.float64)
+    else:
+        point_normals = estimate_normals(points, normal_neighbours, orient_neighbours)
+    vertices, faces = screened_poisson(points, point_normals, depth, point_weight, samples_per_node)
     if len(faces) == 0:
         raise ReconstructionError("screened Poisson returned an empty mesh")
     vertices, faces, dropped = largest_component(vertices, faces)
-    info = {"normal_vote": outward_vote(points, normals), "poisson_components_dropped": dropped,
+    info = {"normals": normals, "normal_vote": outward_vote(points, point_normals), "poisson_components_dropped": dropped,
             "repaired": False}
     topo = topology(vertices, faces)
     if not topo.closed_manifold:
@@ -129,8 +139,8 @@ def _signed_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
 
 
 def run(ctx) -> dict:
-    points, _ = read_ply(ctx.inputs["points"] / "points.ply")
-    vertices, faces, info = reconstruct_surface(points, **ctx.params)
+    points, carried = read_ply_normals(ctx.inputs["points"] / "points.ply")
+    vertices, faces, info = reconstruct_surface(points, carried, **ctx.params)
     write_ply(ctx.out / "mesh.ply", vertices, faces)
     recording.log_points(ctx.rec, f"{ctx.entity}/points", points, radius=0.003)
     recording.log_mesh(ctx.rec, f"{ctx.entity}/mesh", vertices, faces, color=(120, 170, 220))

@@ -23,6 +23,9 @@ SOURCES = ("geocage/meshio.py",)
 LIBRARIES = ("gpytoolbox", "pymeshlab")
 
 
+EDGE_LENGTH_CALIBRATION = 0.95
+
+
 class RemeshError(RuntimeError):
     pass
 
@@ -53,7 +56,8 @@ def isotropic_remesh(vertices: np.ndarray, faces: np.ndarray, *, target_vertices
         vertices, faces = decimate(vertices, faces, predecimate_faces)
     tri = vertices[faces]
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
-    h = np.sqrt(2.0 * area / (np.sqrt(3.0) * target_vertices))
+    # remesh_botsch lands about 10 % below the equilateral estimate; start 5 % shorter.
+    h = EDGE_LENGTH_CALIBRATION * np.sqrt(2.0 * area / (np.sqrt(3.0) * target_vertices))
     v_in = np.ascontiguousarray(vertices, dtype=np.float64)
     f_in = np.ascontiguousarray(faces, dtype=np.int32)
     best = None

@@ -1,0 +1,65 @@
+"""noise -> reconstruct -> remesh on the paper's four objects, with the default (paper) parameters."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import run_pipeline, write_params
+from geocage.meshio import edge_length_stats, read_ply, topology
+
+OBJECTS = ["dumbbells", "pony", "cup", "bunny"]
+
+
+def _remesh_results(store: Path) -> dict[str, dict]:
+    results = {}
+    for folder in (store / "remesh").glob("[0-9a-f]*"):
+        meta = json.loads((folder / "meta.json").read_text())
+        vertices, faces = read_ply(folder / "mesh.ply")
+        results[meta["label"]["object"]] = {"meta": meta, "vertices": vertices, "faces": faces}
+    return results
+
+
+@pytest.fixture(scope="module")
+def noisy(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("noisy")
+    params = write_params(tmp, OBJECTS, fast=False)
+    assert run_pipeline(params, tmp / "derived", "--until", "remesh") == 0
+    return _remesh_results(tmp / "derived")
+
+
+@pytest.fixture(scope="module")
+def noiseless(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("noiseless")
+    params = write_params(tmp, ["cup", "bunny"], fast=False, extra={"noise": {"sigma": 0.0}})
+    assert run_pipeline(params, tmp / "derived", "--until", "remesh") == 0
+    return _remesh_results(tmp / "derived")
+
+
+@pytest.mark.parametrize("name", OBJECTS)
+def test_remeshed_objects_are_closed_manifold_with_1000_vertices(noisy, name):
+    result = noisy[name]
+    topo = topology(result["vertices"], result["faces"])
+    assert topo.closed_manifold and topo.components == 1
+    assert abs(len(result["vertices"]) - 1000) <= 50
+    # remeshing keeps the genus of its input (the reconstruction)
+    assert result["meta"]["summary"]["euler"] == result["meta"]["summary"]["input_euler"]
+
+
+@pytest.mark.parametrize("name", ["dumbbells", "cup", "bunny"])
+def test_remeshed_edges_within_30_percent_of_mean(noisy, name):
+    stats = edge_length_stats(noisy[name]["vertices"], noisy[name]["faces"])
+    assert stats["edges_within_30pct"] >= 0.99, stats
+
+
+def test_noiseless_cup_has_genus_1_and_bunny_genus_0(noiseless):
+    assert topology(noiseless["cup"]["vertices"], noiseless["cup"]["faces"]).genus == 1
+    assert topology(noiseless["bunny"]["vertices"], noiseless["bunny"]["faces"]).genus == 0
+
+
+def test_genus_of_every_sample_is_recorded(noisy):
+    for result in noisy.values():
+        assert result["meta"]["summary"]["genus"] is not None
