@@ -33,7 +33,9 @@ noise:
                           # points (20,000 let normal orientation cross the cup's thin wall)
 
 reconstruct:
-  normals: estimate       # estimate (open3d, from the noisy points) | carried (the original's normals)
+  normals: carried        # carried: each point keeps its source surface normal, as MeshLab does when
+                          # faces are removed (pony genus 1-3, as in the paper); estimate: open3d
+                          # estimates them from the noisy points (pony genus ~20): see the README
   depth: 8                # screened Poisson octree depth
   point_weight: 4.0       # screened Poisson interpolation weight
   samples_per_node: 1.5   # screened Poisson minimum samples per octree node

@@ -85,9 +85,9 @@ class NoiseParams(_Section):
 
 
 class ReconstructParams(_Section):
-    normals: Literal["estimate", "carried"] = Field(
-        "estimate", description="estimate: open3d normals from the noisy points; carried: the normals "
-        "of the original surface that each point came from")
+    normals: Literal["carried", "estimate"] = Field(
+        "carried", description="carried: the normals of the original surface each point came from (what "
+        "MeshLab keeps when faces are removed); estimate: open3d normals from the noisy points")
     depth: int = Field(8, ge=4, le=12, description="screened Poisson octree depth")
     point_weight: float = Field(4.0, ge=0, description="screened Poisson interpolation weight")
     samples_per_node: float = Field(1.5, gt=0, description="screened Poisson minimum samples per octree node")

@@ -1,12 +1,12 @@
 """reconstruct: a closed, manifold surface from the noisy point cloud.
 
-1. Normals (``normals: estimate``, the default): open3d estimates them from k nearest neighbours and orients them
+1. Normals. ``normals: carried`` (the default): the points keep the normals of the
+   surface they were sampled from (what MeshLab keeps when faces are removed, and very
+   likely what the paper's Poisson step saw). ``normals: estimate``: open3d estimates them from k nearest neighbours and orients them
    consistently (tangent-plane propagation). Propagation fixes orientation only up to
    a global sign, so the sign is chosen by the extreme points: the points farthest
    along +-x, +-y, +-z lie on the convex hull, where the outward normal must point
-   outwards. With ``normals: carried`` the points keep the normals of the surface they
-   were sampled from (what MeshLab keeps when faces are removed, and very likely what
-   the paper's Poisson step saw); see the README for what each does to the genus.
+   outwards. The README says what each choice does to the genus of thin objects.
 2. Screened Poisson reconstruction (MeshLab's, through pymeshlab: the tool the paper
    used), single-threaded so that the result is deterministic.
 3. Only the largest connected component is kept (Poisson leaves small blobs), then the
@@ -96,13 +96,13 @@ def repair_manifold(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray
 
 
 def reconstruct_surface(points: np.ndarray, carried_normals: np.ndarray | None = None, *,
-                        normals: str = "estimate", depth: int = 8, point_weight: float = 4.0,
+                        normals: str = "carried", depth: int = 8, point_weight: float = 4.0,
                         samples_per_node: float = 1.5, normal_neighbours: int = 20,
                         orient_neighbours: int = 15) -> tuple[np.ndarray, np.ndarray, dict]:
     """Closed manifold triangle mesh from a noisy point cloud (n, 3).
 
-    ``normals="estimate"`` estimates normals from the points; ``"carried"`` uses
-    ``carried_normals`` (n, 3). Returns vertices (v, 3) float64, faces (f, 3) int64 and a
+    ``normals="carried"`` uses ``carried_normals`` (n, 3); ``"estimate"`` estimates
+    normals from the points. Returns vertices (v, 3) float64, faces (f, 3) int64 and a
     dict of what was done. Raises ReconstructionError when no closed manifold surface
     can be made."""
     if normals == "carried":

@@ -63,3 +63,13 @@ def test_noiseless_cup_has_genus_1_and_bunny_genus_0(noiseless):
 def test_genus_of_every_sample_is_recorded(noisy):
     for result in noisy.values():
         assert result["meta"]["summary"]["genus"] is not None
+
+
+def test_estimated_normals_give_a_closed_surface_of_the_right_genus(tmp_path):
+    """normals: estimate (open3d estimation and orientation) on a thick, genus-0 object."""
+    params = write_params(tmp_path, ["bunny"], extra={"reconstruct": {"normals": "estimate"}})
+    assert run_pipeline(params, tmp_path / "derived", "--until", "reconstruct") == 0
+    [meta_path] = list((tmp_path / "derived" / "reconstruct").glob("*/meta.json"))
+    summary = json.loads(meta_path.read_text())["summary"]
+    assert summary["normals"] == "estimate" and summary["closed_manifold"] and summary["genus"] == 0
+    assert summary["normal_vote"] > 0.8  # the extreme points' normals point outwards
