@@ -48,3 +48,8 @@ remesh:
   iterations: 20          # remesh_botsch iterations per attempt
   max_attempts: 8         # target edge-length adjustments to reach the vertex count
   predecimate_faces: 20000  # topology-preserving decimation before remeshing (0 = off)
+
+scores:
+  geodesic: hops          # hops (the paper: edge count x mean edge length) | edges | heat
+  winding: endpoints      # endpoints (the paper: 2 pi - angle between path ends) | swept
+  top: 5                  # best balls kept and drawn, as in the paper's Fig. 7

@@ -35,6 +35,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--dry-run", action="store_true", help="list what would be computed; compute nothing")
     parser.add_argument("--jobs", "-j", type=int, default=os.cpu_count() or 1,
                         help="worker processes (default: number of cores)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run tasks on a running Dask distributed scheduler (tcp://host:8786); "
+                             "every worker must see the same --store folder")
     parser.add_argument("--store", default=str(PROJECT_ROOT / "data" / "derived"), help="artefact folder")
     parser.add_argument("--reports", default=str(PROJECT_ROOT / "reports"), help="report folder")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -73,12 +76,26 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
     store.clean_tmp()
+    client = None
+    executor = None
+    if args.scheduler:
+        from distributed import Client
+
+        try:
+            client = Client(args.scheduler, timeout=30)
+        except (OSError, TimeoutError) as exc:
+            print(f"error: cannot reach the Dask scheduler at {args.scheduler}: {exc}", file=sys.stderr)
+            return 2
+        executor = client.get_executor()
     try:
-        report = run_graph(tasks, store, force_stages=force, jobs=args.jobs,
+        report = run_graph(tasks, store, force_stages=force, jobs=args.jobs, executor=executor,
                            progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr))
     except KeyboardInterrupt:
         print("interrupted: finished artefacts are kept; rerun to continue", file=sys.stderr)
         return 130
+    finally:
+        if client is not None:
+            client.close()
     try:
         for path in merge_object_recordings(tasks, store, Path(args.reports) / "recordings",
                                             params.experiment.name):

@@ -104,6 +104,16 @@ class RemeshParams(_Section):
                                    "first (topology preserving; 0 = never); speeds remeshing up")
 
 
+class ScoresParams(_Section):
+    geodesic: Literal["hops", "edges", "heat"] = Field(
+        "hops", description="ball distance: hops x mean edge length (the paper), edge-length Dijkstra, "
+        "or the heat method (potpourri3d)")
+    winding: Literal["endpoints", "swept"] = Field(
+        "endpoints", description="W = 2 pi - angle between the path's end points (the paper), or the "
+        "swept polar angle of the path, capped at 2 pi")
+    top: int = Field(5, ge=1, description="how many best balls to keep and draw (the paper's Fig. 7 shows 5)")
+
+
 class Params(_Section):
     experiment: Experiment
     objects: dict[str, ObjectSpec]
@@ -111,6 +121,7 @@ class Params(_Section):
     noise: NoiseParams = NoiseParams()
     reconstruct: ReconstructParams = ReconstructParams()
     remesh: RemeshParams = RemeshParams()
+    scores: ScoresParams = ScoresParams()
 
     @field_validator("objects")
     @classmethod

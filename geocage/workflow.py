@@ -14,6 +14,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import hashlib
 import importlib
+import multiprocessing
 import os
 import shutil
 import sys
@@ -90,10 +91,9 @@ def build_graph(params: Params, base: Path) -> list[Task]:
             remesh = Task("remesh", {"object": obj, "sample": k}, params.remesh.model_dump(),
                           {"mesh": recon})
             tasks += [noise, recon, remesh]
-            if hasattr(params, "scores"):
-                for s in exp.scales_for(obj):
-                    tasks.append(Task("scores", {"object": obj, "sample": k, "scale": s},
-                                      {**params.scores.model_dump(), "scale": s}, {"mesh": remesh}))
+            for s in exp.scales_for(obj):
+                tasks.append(Task("scores", {"object": obj, "sample": k, "scale": s},
+                                  {**params.scores.model_dump(), "scale": s}, {"mesh": remesh}))
     return tasks
 
 
@@ -221,7 +221,9 @@ def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None 
     running: dict[cf.Future, Task] = {}
     own_executor = executor is None
     if executor is None:
-        executor = _InlineExecutor() if jobs <= 1 else cf.ProcessPoolExecutor(max_workers=jobs)
+        # spawn, not fork: the parent has rerun's threads running, and fork copies locks held by them
+        executor = _InlineExecutor() if jobs <= 1 else cf.ProcessPoolExecutor(
+            max_workers=jobs, mp_context=multiprocessing.get_context("spawn"))
     bar = _progress_bar(len(todo), progress)
 
     def ready(task: Task) -> bool:

@@ -1,0 +1,57 @@
+"""Parallel execution: a process pool, a real Dask cluster, and two pipelines on one cache."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+from conftest import ROOT, run_pipeline, stage_counts, write_params
+from geocage.cache import Store
+
+
+def _artefact_bytes(store: Path) -> dict[str, bytes]:
+    """Every artefact file except meta.json (wall times) and recordings, by relative path."""
+    files = {}
+    for path in sorted(store.glob("*/[0-9a-f]*/*")):
+        if path.name not in ("meta.json", "recording.rrd"):
+            files[path.relative_to(store).as_posix()] = path.read_bytes()
+    return files
+
+
+def test_dask_cluster_and_process_pool_give_the_serial_results_byte_for_byte(tmp_path):
+    from distributed import LocalCluster
+
+    params = write_params(tmp_path, ["cup", "bunny"], samples=2)
+    serial, pool, dask = tmp_path / "serial", tmp_path / "pool", tmp_path / "dask"
+    assert run_pipeline(params, serial, "--until", "remesh") == 0
+    import pipeline
+
+    common = ["--params", str(params), "--reports", str(tmp_path / "reports"), "--no-progress",
+              "--until", "remesh"]
+    assert pipeline.main([*common, "--store", str(pool), "--jobs", "2"]) == 0
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        assert pipeline.main([*common, "--store", str(dask), "--scheduler", cluster.scheduler_address]) == 0
+    expected = _artefact_bytes(serial)
+    assert len(expected) == 2 + 2 * 2 * 3  # load, and noise/reconstruct/remesh per sample
+    assert _artefact_bytes(pool) == expected
+    assert _artefact_bytes(dask) == expected
+
+
+def test_two_pipelines_on_one_cache_compute_each_task_once(tmp_path):
+    params = write_params(tmp_path, ["cup"], samples=3)
+    store = tmp_path / "derived"
+    cmd = [sys.executable, str(ROOT / "pipeline.py"), "--params", str(params), "--store", str(store),
+           "--reports", str(tmp_path / "reports"), "--jobs", "1", "--no-progress", "--until", "remesh"]
+    first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    second = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    outputs = [proc.communicate(timeout=600) for proc in (first, second)]
+    assert first.returncode == 0 and second.returncode == 0, outputs
+    counts = [stage_counts(out) for out, _ in outputs]
+    for stage, total in {"load": 1, "noise": 3, "reconstruct": 3, "remesh": 3}.items():
+        computed = counts[0][stage][0] + counts[1][stage][0]
+        assert computed == total, (stage, counts)
+    artefacts = list(Store(store).iter_artefacts())
+    assert len(artefacts) == 10
+    assert all(Store(store).check(stage, key) is None for stage, key in artefacts)
