@@ -25,7 +25,7 @@ objects:                  # name -> mesh file; see data/raw/README.md for proven
     path: pkg:pymeshlab/tests/sample_meshes/bunny.obj
 
 load:
-  merge_tolerance: 1.0e-10   # vertices closer than this (object units) are merged
+  merge_tolerance: 1.0e-10   # vertices closer than this, relative to the mesh's extent, are merged
 
 noise:
   sigma: 0.01             # uniform noise in [-sigma, sigma], fraction of bounding radius

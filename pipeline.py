@@ -40,6 +40,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                              "every worker must see the same --store folder")
     parser.add_argument("--store", default=str(PROJECT_ROOT / "data" / "derived"), help="artefact folder")
     parser.add_argument("--reports", default=str(PROJECT_ROOT / "reports"), help="report folder")
+    parser.add_argument("--check-cache", action="store_true",
+                        help="verify every artefact in the store against its recorded hashes; compute nothing")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if args.force and args.force not in STAGES:
@@ -49,8 +51,25 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
+def check_cache(store: Store) -> int:
+    """Report every artefact whose files do not match meta.json; 1 if any is damaged."""
+    total, damaged = 0, []
+    for stage, key in store.iter_artefacts():
+        total += 1
+        problem = store.check(stage, key)
+        if problem is not None:
+            damaged.append(f"{stage}/{key}: {problem}")
+    for line in damaged:
+        print(f"damaged: {line}")
+    print(f"checked {total} artefact(s) in {relative(store.root)}: {len(damaged)} damaged"
+          + ("; the next run recomputes them" if damaged else ""))
+    return 1 if damaged else 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    if args.check_cache:
+        return check_cache(Store(args.store))
     try:
         params, base = load_params(args.params, args.overrides)
     except ParamsError as exc:

@@ -146,13 +146,15 @@ def edge_length_stats(vertices: np.ndarray, faces: np.ndarray) -> dict:
     }
 
 
-def load_user_mesh(path: Path, merge_tolerance: float = 1e-10) -> tuple[np.ndarray, np.ndarray]:
+def load_user_mesh(path: Path, merge_tolerance: float = 1e-10) -> tuple[np.ndarray, np.ndarray, dict]:
     """Read a user's mesh file and check that it is a usable triangle mesh.
 
     Raises MeshError naming the file for: missing, empty, unreadable, no triangles,
     NaN or infinite coordinates, faces that index past the vertex array.
     Duplicate vertices (closer than ``merge_tolerance``) are merged, degenerate and
     duplicate faces dropped: OBJ files often split vertices along texture seams.
+    Returns vertices (n, 3) float64, faces (m, 3) int64 and the counts of what was
+    merged and dropped.
     """
     path = Path(path)
     if not path.is_file():
@@ -173,10 +175,14 @@ def load_user_mesh(path: Path, merge_tolerance: float = 1e-10) -> tuple[np.ndarr
     if faces.min() < 0 or faces.max() >= len(vertices):
         raise MeshError(f"{path}: faces index vertices outside 0..{len(vertices) - 1}")
     mesh = trimesh.Trimesh(vertices, faces, process=False)
-    mesh.merge_vertices(digits_vertex=max(0, int(-np.log10(max(merge_tolerance, 1e-15)))))
-    keep = mesh.nondegenerate_faces(height=0) & mesh.unique_faces()
-    mesh.update_faces(keep)
+    scale = float(np.ptp(vertices, axis=0).max()) or 1.0
+    mesh.merge_vertices(digits_vertex=max(0, int(-np.log10(max(merge_tolerance * scale, 1e-300)))))
+    degenerate = ~mesh.nondegenerate_faces(height=0)
+    duplicate = ~mesh.unique_faces() & ~degenerate
+    mesh.update_faces(~degenerate & ~duplicate)
     mesh.remove_unreferenced_vertices()
     if len(mesh.faces) == 0:
         raise MeshError(f"{path}: all faces are degenerate (zero area)")
-    return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
+    repairs = {"merged_vertices": int(len(vertices) - len(mesh.vertices)),
+               "dropped_degenerate_faces": int(degenerate.sum()), "dropped_duplicate_faces": int(duplicate.sum())}
+    return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64), repairs

@@ -75,7 +75,8 @@ class Experiment(_Section):
 
 
 class LoadParams(_Section):
-    merge_tolerance: float = Field(1e-10, ge=0, description="vertices closer than this (object units) are merged")
+    merge_tolerance: float = Field(1e-10, ge=0, description="vertices closer than this, relative to the "
+                                   "mesh's extent, are merged")
 
 
 class NoiseParams(_Section):

@@ -42,14 +42,18 @@ def normalise(vertices: np.ndarray, method: str = "bounding_sphere", rotate=(0, 
 
 def run(ctx) -> dict:
     path = ctx.context["path"]
-    vertices, faces = load_user_mesh(path, ctx.params["merge_tolerance"])
+    vertices, faces, repairs = load_user_mesh(path, ctx.params["merge_tolerance"])
+    if repairs["dropped_degenerate_faces"] or repairs["dropped_duplicate_faces"]:
+        ctx.warn(f"{path}: dropped {repairs['dropped_degenerate_faces']} zero-area and "
+                 f"{repairs['dropped_duplicate_faces']} duplicate faces")
     topo = topology(vertices, faces)
     if not topo.closed_manifold:
         ctx.warn(f"{path}: not a closed manifold surface ({topo.boundary_edges} boundary edges, "
                  f"{topo.nonmanifold_edges} non-manifold edges); later stages work on its reconstruction")
     if topo.components > 1:
-        ctx.warn(f"{path}: has {topo.components} connected components; all are kept as one object")
+        ctx.warn(f"{path}: has {topo.components} connected components; they are kept as one object, but "
+                 "reconstruct keeps only the largest component of each noisy reconstruction")
     unit, centre, radius = normalise(vertices, ctx.params["normalize"], ctx.params["rotate"])
     write_ply(ctx.out / "mesh.ply", unit, faces)
     recording.log_mesh(ctx.rec, f"{ctx.entity}/original", unit, faces)
-    return {**topo.as_dict(), "source": str(path), "source_centre": centre.tolist(), "source_radius": radius}
+    return {**topo.as_dict(), **repairs, "source": str(path), "source_centre": centre.tolist(), "source_radius": radius}
