@@ -53,3 +53,6 @@ scores:
   geodesic: hops          # hops (the paper: edge count x mean edge length) | edges | heat
   winding: endpoints      # endpoints (the paper: 2 pi - angle between path ends) | swept
   top: 5                  # best balls kept and drawn, as in the paper's Fig. 7
+
+aggregate:
+  decimals: 2             # decimals of the curvature and winding cells in reports/table1.tex

@@ -18,8 +18,8 @@ from pathlib import Path
 
 from geocage.cache import Store
 from geocage.params import PROJECT_ROOT, ParamsError, load_params
-from geocage.workflow import STAGES, build_graph, merge_object_recordings, plan, relative, run_graph, \
-    select, summary_lines, RunReport
+from geocage.workflow import STAGES, RunReport, build_graph, merge_object_recordings, plan, \
+    publish_reports, relative, run_graph, select, summary_lines
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -121,6 +121,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"recording: {relative(path)}")
     except RuntimeError as exc:
         print(f"warning: {exc}", file=sys.stderr)
+    published = publish_reports(tasks, store, Path(args.reports))
+    table = Path(args.reports) / "table1.txt"
+    if published and table in published:
+        print(f"\nTable I ({params.experiment.name}; tables and plots in {relative(Path(args.reports))}/):")
+        print(table.read_text())
     for line in summary_lines(tasks, report):
         print(line)
     if report.failed or report.blocked:

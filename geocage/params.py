@@ -115,6 +115,10 @@ class ScoresParams(_Section):
     top: int = Field(5, ge=1, description="how many best balls to keep and draw (the paper's Fig. 7 shows 5)")
 
 
+class AggregateParams(_Section):
+    decimals: int = Field(2, ge=0, le=6, description="decimals of the curvature and winding cells in table1.tex")
+
+
 class Params(_Section):
     experiment: Experiment
     objects: dict[str, ObjectSpec]
@@ -123,6 +127,7 @@ class Params(_Section):
     reconstruct: ReconstructParams = ReconstructParams()
     remesh: RemeshParams = RemeshParams()
     scores: ScoresParams = ScoresParams()
+    aggregate: AggregateParams = AggregateParams()
 
     @field_validator("objects")
     @classmethod

@@ -13,6 +13,7 @@ import os
 import shutil
 import subprocess
 import sys
+import uuid
 from pathlib import Path
 
 import numpy as np
@@ -81,11 +82,12 @@ def rerun_cli() -> str:
 def merge_recordings(paths: list[Path], output: Path, recording_id: str) -> None:
     """Merge task recordings into one ``.rrd`` with one application and recording id."""
     output.parent.mkdir(parents=True, exist_ok=True)
-    tmp = output.with_name(output.name + ".tmp")
+    tmp = output.with_name(f".{output.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")  # unique per writer
     cmd = [rerun_cli(), "rrd", "route", "--application-id", APPLICATION_ID,
            "--recording-id", recording_id, "-o", str(tmp), *map(str, paths)]
     result = subprocess.run(cmd, capture_output=True, text=True)
     if result.returncode != 0:
+        tmp.unlink(missing_ok=True)
         raise RuntimeError(f"merging recordings into {output} failed: {result.stderr.strip()[-400:]}")
     os.replace(tmp, output)
 

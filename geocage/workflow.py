@@ -20,6 +20,7 @@ import shutil
 import sys
 import time
 import traceback
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,7 +28,10 @@ from . import recording
 from .cache import PROJECT_ROOT, Store, Task, canonical_json, library_version, sha256_file
 from .params import Params, resolve_mesh_path
 
-STAGES = ["load", "noise", "reconstruct", "remesh", "scores"]
+STAGES = ["load", "noise", "reconstruct", "remesh", "scores", "aggregate"]
+PAPER_TABLE = PROJECT_ROOT / "data" / "paper" / "table1.csv"
+REPORT_FILES = ("results.csv", "table1.csv", "table1.tex", "table1.txt", "success_by_scale.png",
+                "paper_comparison.png")
 LIBRARIES_RECORDED = ("numpy", "scipy", "trimesh", "open3d", "pymeshlab", "gpytoolbox",
                       "potpourri3d", "coacd", "pybullet", "rerun-sdk")
 TEST_DELAY_ENV = "GEOCAGE_TEST_DELAY"  # "stage=seconds": tests only, to kill a task mid-write
@@ -94,7 +98,28 @@ def build_graph(params: Params, base: Path) -> list[Task]:
             for s in exp.scales_for(obj):
                 tasks.append(Task("scores", {"object": obj, "sample": k, "scale": s},
                                   {**params.scores.model_dump(), "scale": s}, {"mesh": remesh}))
+    results = {task.name: task for task in tasks if task.stage in ("scores", "verify")}
+    tasks.append(Task("aggregate", {}, {**params.aggregate.model_dump(), "objects": list(exp.objects),
+                                        "paper_table_sha256": sha256_file(PAPER_TABLE)},
+                      results, context={"paper_table": str(PAPER_TABLE)}))
     return tasks
+
+
+def publish_reports(tasks: list[Task], store: Store, reports: Path) -> list[Path]:
+    """Copy the aggregate's tables and plots into ``reports/`` (atomically, file by file)."""
+    written = []
+    for task in tasks:
+        if task.stage != "aggregate" or store.check(task.stage, task.key) is not None:
+            continue
+        reports.mkdir(parents=True, exist_ok=True)
+        for name in REPORT_FILES:
+            source = store.path(task.stage, task.key) / name
+            if source.is_file():
+                tmp = reports / f".{name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
+                shutil.copyfile(source, tmp)
+                os.replace(tmp, reports / name)
+                written.append(reports / name)
+    return written
 
 
 def execute(spec: dict, force: bool = False) -> dict:
@@ -303,12 +328,13 @@ def summary_lines(tasks: list[Task], report: RunReport) -> list[str]:
 
 
 def merge_object_recordings(tasks: list[Task], store: Store, out_dir: Path, experiment: str) -> list[Path]:
-    """One ``<object>.rrd`` under ``out_dir`` holding every present task recording of that object."""
+    """One ``<object>.rrd`` under ``out_dir`` holding every present task recording of that object,
+    and ``aggregate.rrd`` with the run's tables and plots."""
     by_object: dict[str, list[Path]] = {}
     for task in tasks:
         rrd = store.path(task.stage, task.key) / "recording.rrd"
-        if "object" in task.label and rrd.is_file():
-            by_object.setdefault(task.label["object"], []).append(rrd)
+        if rrd.is_file():
+            by_object.setdefault(task.label.get("object", task.stage), []).append(rrd)
     written = []
     for obj, paths in by_object.items():
         target = out_dir / f"{obj}.rrd"

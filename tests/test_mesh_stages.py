@@ -73,3 +73,19 @@ def test_estimated_normals_give_a_closed_surface_of_the_right_genus(tmp_path):
     summary = json.loads(meta_path.read_text())["summary"]
     assert summary["normals"] == "estimate" and summary["closed_manifold"] and summary["genus"] == 0
     assert summary["normal_vote"] > 0.8  # the extreme points' normals point outwards
+
+
+@pytest.mark.parametrize("name", ["bunny", "dumbbells"])
+def test_table1_best_sphere_score_at_scale_1_is_4pi(noisy, name):
+    from stages.scores import best_centres, score_mesh
+
+    result = score_mesh(noisy[name]["vertices"], noisy[name]["faces"], radius=np.pi / 1)
+    p_sphere, _ = best_centres(result)
+    assert abs(result.sphere_score[p_sphere] / np.pi - 4.0) <= 0.01
+
+
+def test_noiseless_cup_total_curvature_is_zero(noiseless):
+    from stages.scores import score_mesh
+
+    result = score_mesh(noiseless["cup"]["vertices"], noiseless["cup"]["faces"], radius=np.pi)
+    assert abs(result.gauss_curvature.sum()) < 1e-9

@@ -164,3 +164,30 @@ def test_recordings_hold_the_stage_entities_and_merge_per_object(tmp_path):
         assert entity in entities, entities
     [task_rrd] = list((store / "remesh").glob("*/recording.rrd"))
     assert recording_entities(task_rrd) == {"/remesh/k01/mesh", "/remesh/k01/edge_lengths"}
+
+
+def test_scores_stage_writes_rankings_balls_and_recordings(tmp_path):
+    params = write_params(tmp_path, ["cup"], scales=(1, 8))
+    store, reports = tmp_path / "derived", tmp_path / "reports"
+    assert run_pipeline(params, store, "--until", "scores", reports=reports) == 0
+    folders = list((store / "scores").glob("[0-9a-f]*"))
+    assert len(folders) == 2
+    for folder in folders:
+        meta = json.loads((folder / "meta.json").read_text())
+        with np.load(folder / "scores.npz", allow_pickle=False) as data:
+            n = len(data["sphere_score"])
+            for key in ("gauss_curvature", "winding", "concave"):
+                assert data[key].shape == (n,)
+            ranking = data["sphere_ranking"]
+            assert not data["concave"][ranking].any()
+            assert meta["summary"]["best_sphere_vertex"] == ranking[0]
+            assert data["sphere_score"][ranking[0]] == data["sphere_score"][~data["concave"]].max()
+            assert data["circle_ranking"][0] == meta["summary"]["best_circle_vertex"]
+            assert ranking[0] in data["sphere_ball"]
+            assert np.pi - 1e-9 <= data["winding"].min() and data["winding"].max() <= 2 * np.pi + 1e-9
+        scale = meta["label"]["scale"]
+        assert abs(meta["summary"]["radius"] - np.pi / scale) < 1e-12
+        entities = recording_entities(folder / "recording.rrd")
+        base = f"/scores/k01/s{scale:g}"
+        for name in ("sphere_score", "winding", "best_S2/1", "best_S2/5", "best_S1/1", "best_S1/path"):
+            assert f"{base}/{name}" in entities, entities

@@ -1,0 +1,230 @@
+"""Time stages.scores.score_mesh on the remeshed bunny, beside a naive reference.
+
+    python benchmarks/bench_scores.py [--runs 7] [--large 20000] [--no-naive]
+
+The Stanford bunny shipped with pymeshlab, normalised to bounding-sphere radius 1 and
+remeshed with gpytoolbox.remesh_botsch to ~1,000 and ~20,000 vertices. score_mesh
+(default geodesic="hops", winding="endpoints") is timed at r = pi / s for s in
+(1, 3, 4, 8) on the small mesh and s = 8 on the large one (median of --runs). The naive
+reference is what a first implementation would do: one networkx Dijkstra per vertex
+and Python loops over each ball's faces; it is run once per scale on the small mesh,
+checked against score_mesh, and reported as a ratio. Writes
+benchmarks/results/bench_scores.csv and prints the machine and its load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from stages.scores import TWO_PI, score_mesh  # noqa: E402
+
+SCALES_SMALL = (1, 3, 4, 8)
+SCALE_LARGE = 8
+TARGET_SMALL_S = 0.050   # seconds, 1,000 vertices, every scale
+TARGET_LARGE_S = 2.0     # seconds, 20,000 vertices, s = 8
+RESULTS = ROOT / "benchmarks" / "results" / "bench_scores.csv"
+
+
+def machine() -> str:
+    model = "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}"
+
+
+def load_average() -> str:
+    try:
+        return " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "n/a"
+
+
+def remeshed_bunny(target: int) -> tuple[np.ndarray, np.ndarray]:
+    """The pymeshlab bunny at bounding radius 1, remeshed to target (+-3 %) vertices."""
+    import gpytoolbox
+    import pymeshlab
+    import trimesh
+
+    path = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes" / "bunny.obj"
+    mesh = trimesh.load(path, process=True)
+    centre, radius = trimesh.nsphere.minimum_nsphere(mesh.vertices)
+    vertices = (np.asarray(mesh.vertices) - centre) / radius
+    faces = np.asarray(mesh.faces, dtype=np.int32)
+    area = trimesh.Trimesh(vertices, faces, process=False).area
+    length = np.sqrt(2 * area / (np.sqrt(3) * target))
+    for _ in range(4):
+        v, f = gpytoolbox.remesh_botsch(vertices, faces, 10, length, True)
+        if abs(len(v) / target - 1) < 0.03:
+            break
+        length *= np.sqrt(len(v) / target)
+    return np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64)
+
+
+def naive_scores(vertices: np.ndarray, faces: np.ndarray, radius: float):
+    """A first implementation: per vertex, a networkx Dijkstra for the hop ball, numpy for
+    the moments, and Python loops over the ball's faces for the winding path (same
+    definitions as stages.scores). Returns S, W (endpoints)."""
+    import networkx as nx
+    import trimesh
+
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    curvature = trimesh.curvature.vertex_defects(mesh)
+    ell = mesh.edges_unique_length.mean()
+    hops = int(np.floor(radius / ell * (1 + 1e-12)))
+    graph = nx.Graph()
+    graph.add_edges_from(mesh.edges_unique.tolist(), weight=1)
+    face_list = [tuple(int(v) for v in f) for f in faces]
+    half = {(f[k], f[(k + 1) % 3]): i for i, f in enumerate(face_list) for k in range(3)}
+    around = {}
+    for i, f in enumerate(face_list):
+        for v in f:
+            around.setdefault(v, []).append(i)
+    n = len(vertices)
+    sphere, winding = np.zeros(n), np.full(n, np.pi)
+    for p in range(n):
+        ball = sorted(nx.single_source_dijkstra_path_length(graph, p, cutoff=hops))
+        inside = set(ball)
+        sphere[p] = curvature[ball].sum()
+        points = vertices[ball]
+        centre = points.mean(axis=0)
+        _, vectors = np.linalg.eigh(np.cov(points.T, bias=True))
+        axis = vectors[:, 2] * np.sign(vectors[np.abs(vectors[:, 2]).argmax(), 2])
+        d = {v: (vertices[v][0] - centre[0]) * axis[0] + (vertices[v][1] - centre[1]) * axis[1]
+             + (vertices[v][2] - centre[2]) * axis[2] for v in inside}
+        submesh = {i for v in ball for i in around.get(v, []) if all(u in inside for u in face_list[i])}
+        crossing = {i for i in submesh if len({d[v] >= 0 for v in face_list[i]}) == 2}
+        if not crossing:
+            continue
+        q, seed = p, None
+        while seed is None:
+            here = [i for i in around.get(q, []) if i in crossing]
+            if here:
+                seed = min(here)
+                break
+            options = [(abs(d[u]), u) for u in graph[q] if u in inside]
+            if options and min(options)[0] < abs(d[q]):
+                q = min(options)[1]
+            else:
+                seed = min((np.linalg.norm(vertices[list(face_list[i])].mean(axis=0) - vertices[p]), i)
+                           for i in sorted(crossing))[1]
+
+        def slot(i, leaving):
+            s = [d[v] >= 0 for v in face_list[i]]
+            return next(k for k in range(3) if s[k] == leaving and s[(k + 1) % 3] != leaving)
+
+        def edge_of(i, k):
+            return face_list[i][k], face_list[i][(k + 1) % 3]
+
+        def point(u, w):
+            t = min(max(d[u] / (d[u] - d[w]), 0.0), 1.0) if d[u] != d[w] else 0.5
+            return vertices[u] + t * (vertices[w] - vertices[u])
+
+        chain, closed = [seed], False
+        while True:
+            u, w = edge_of(chain[-1], slot(chain[-1], False))
+            following = half.get((w, u))
+            if following is None or following not in submesh:
+                break
+            if following == seed:
+                closed = True
+                break
+            chain.append(following)
+        while not closed:
+            u, w = edge_of(chain[0], slot(chain[0], True))
+            before = half.get((w, u))
+            if before is None or before not in submesh:
+                break
+            chain.insert(0, before)
+        if closed:
+            winding[p] = TWO_PI
+            continue
+        a = point(*edge_of(chain[0], slot(chain[0], True))) - centre
+        b = point(*edge_of(chain[-1], slot(chain[-1], False))) - centre
+        a, b = a - (a @ axis) * axis, b - (b @ axis) * axis
+        winding[p] = TWO_PI - np.arctan2(np.linalg.norm(np.cross(a, b)), a @ b)
+    return sphere, winding
+
+
+def timed(function, runs: int) -> tuple[float, float, float, object]:
+    """Median wall, min wall and median CPU seconds of ``runs`` calls, and the last result."""
+    wall, cpu = [], []
+    for _ in range(runs):
+        start, start_cpu = time.perf_counter(), time.process_time()
+        result = function()
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    return float(np.median(wall)), float(np.min(wall)), float(np.median(cpu)), result
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=7, help="timed calls per case (median reported)")
+    parser.add_argument("--small", type=int, default=1000, help="vertices of the small remesh")
+    parser.add_argument("--large", type=int, default=20000, help="vertices of the large remesh (0 = skip)")
+    parser.add_argument("--no-naive", action="store_true", help="skip the naive reference")
+    args = parser.parse_args(argv)
+
+    print(f"machine: {machine()}")
+    print(f"load average at start: {load_average()}")
+    meshes = {"bunny-small": remeshed_bunny(args.small)}
+    if args.large:
+        meshes["bunny-large"] = remeshed_bunny(args.large)
+    rows = []
+    header = (f"{'mesh':<12} {'n':>6} {'s':>3} {'ball':>7} {'median ms':>10} {'min ms':>8} {'cpu ms':>8} "
+              f"{'target ms':>9} {'ok':>3} {'naive s':>8} {'speed-up':>8}")
+    print(header)
+    cases = [("bunny-small", s) for s in SCALES_SMALL] + ([("bunny-large", SCALE_LARGE)] if args.large else [])
+    for name, scale in cases:
+        vertices, faces = meshes[name]
+        radius = np.pi / scale
+        score_mesh(vertices, faces, radius)  # warm-up (imports, caches)
+        median, best, cpu, result = timed(lambda: score_mesh(vertices, faces, radius), args.runs)
+        target = TARGET_SMALL_S if name == "bunny-small" else TARGET_LARGE_S
+        naive_s, agree = None, None
+        if name == "bunny-small" and not args.no_naive:
+            naive_s, _, _, (sphere, winding) = timed(lambda: naive_scores(vertices, faces, radius), 1)
+            agree = (float(np.abs(sphere - result.sphere_score).max()),
+                     float(np.mean(np.abs(winding - result.winding) < 1e-9)))
+        row = {
+            "mesh": name, "vertices": len(vertices), "faces": len(faces), "scale": scale, "radius": radius,
+            "geodesic": "hops", "winding": "endpoints", "mean_ball_size": float(result.ball_sizes.mean()),
+            "runs": args.runs, "median_s": median, "min_s": best, "cpu_median_s": cpu, "target_s": target,
+            "meets_target": median < target, "naive_s": naive_s,
+            "speedup_vs_naive": (naive_s / median) if naive_s else None,
+            "naive_max_sphere_diff": agree[0] if agree else None,
+            "naive_winding_agree_fraction": agree[1] if agree else None,
+            "load_average": load_average(), "machine": machine(),
+        }
+        rows.append(row)
+        naive_text = f"{naive_s:8.2f} {naive_s / median:7.0f}x" if naive_s else f"{'-':>8} {'-':>8}"
+        print(f"{name:<12} {len(vertices):>6} {scale:>3} {row['mean_ball_size']:>7.0f} {median * 1e3:>10.1f} "
+              f"{best * 1e3:>8.1f} {cpu * 1e3:>8.1f} {target * 1e3:>9.0f} {'yes' if row['meets_target'] else 'NO':>3} "
+              f"{naive_text}" + (f"  naive: max|dS| {agree[0]:.1e}, W equal on {agree[1]:.1%}" if agree else ""))
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    with open(RESULTS, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    print(f"load average at end: {load_average()}")
+    print(f"wrote {RESULTS.relative_to(ROOT)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
