@@ -54,5 +54,52 @@ scores:
   winding: endpoints      # endpoints (the paper: 2 pi - angle between path ends) | swept
   top: 5                  # best balls kept and drawn, as in the paper's Fig. 7
 
+decompose:                # CoACD on the normalised original, once per object (parts scaled per scale)
+  threshold: 0.05         # concavity threshold, relative to the object's size
+  max_convex_hull: -1     # cap on the number of parts (-1: none)
+  preprocess_mode: auto
+  preprocess_resolution: 50
+  resolution: 2000
+  mcts_nodes: 20
+  mcts_iterations: 150
+  mcts_max_depth: 3
+  pca: false
+  merge: true             # merge adjacent parts whose union stays within the threshold
+  decimate_hulls: true    # simplify each hull to at most max_ch_vertex vertices
+  max_ch_vertex: 128      # (PyBullet's collision cost grows with hull vertices)
+  max_faces: 10000        # decimate the original to this many faces first
+  seed: 0
+
+simulation:
+  finger_length: 0.155    # F_l, metres; the object is scaled to bounding radius s * F_l / pi
+
+hands:                    # which hands run for which cage type
+  S2: [net]
+  S1: [net]
+
+synthesize:               # the net of points; lengths in mean edge lengths of the noisy mesh
+  net_sphere_radius: 0.5
+  net_offset: 2.0         # start this far out along the normal ...
+  net_clearance: 0.2      # ... then move back until this gap to the object remains
+  net_path_band: 1.0      # S1 net: ball vertices within this distance of the path P_r(p)
+
+verify:                   # PyBullet, DIRECT mode
+  density: 1000.0         # kg/m^3
+  friction: 1.0           # as in the paper
+  gravity: 9.81
+  time_step: 0.004166666666666667   # 1/240 s
+  motions: 10             # random rotations of the hand "in the air" (the paper: 10 ...)
+  steps_per_motion: 100   # ... of 100 steps each)
+  angle: 1.0471975511965976         # pi/3 rad per rotation
+  angular_speed: 3.141592653589793  # rad/s
+  distance_threshold: 0.015         # pass: object within this distance of the hand at the end, m
+  floor_depth: 2.0        # the floor, this far below the hand, m
+  settle_steps: 0
+  hand_mass_ratio: 10.0   # net mass / object mass
+  max_force_factor: 1000.0
+  solver_iterations: 50
+  contact_breaking_threshold: 0.02  # object units
+  inset_margin: true      # inset hulls by PyBullet's 1 mm collision margin
+
 aggregate:
   decimals: 2             # decimals of the curvature and winding cells in reports/table1.tex

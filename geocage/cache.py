@@ -105,7 +105,8 @@ class Task:
 
     @property
     def name(self) -> str:
-        parts = [str(self.label[k]) for k in ("object", "sample", "scale", "hand", "cage") if k in self.label]
+        parts = [f"{self.label[k]:g}" if isinstance(self.label[k], float) else str(self.label[k])
+                 for k in ("object", "sample", "scale", "hand", "cage") if k in self.label]
         return f"{self.stage}[{', '.join(parts)}]" if parts else self.stage
 
     def spec(self, root: Path) -> dict:

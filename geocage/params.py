@@ -115,6 +115,66 @@ class ScoresParams(_Section):
     top: int = Field(5, ge=1, description="how many best balls to keep and draw (the paper's Fig. 7 shows 5)")
 
 
+HAND_NAMES = ("net", "hexapus", "two_finger", "schunk_sdh", "anthropomorphic")
+PAPER_HANDS = {"S2": ["net", "hexapus", "schunk_sdh", "anthropomorphic"],
+               "S1": ["net", "two_finger", "schunk_sdh", "anthropomorphic"]}
+HandName = Literal["net", "hexapus", "two_finger", "schunk_sdh", "anthropomorphic"]
+
+
+class DecomposeParams(_Section):
+    threshold: float = Field(0.05, gt=0, le=1, description="CoACD concavity threshold, relative to object size")
+    max_convex_hull: int = Field(-1, ge=-1, description="cap on the number of parts (-1: no cap)")
+    preprocess_mode: Literal["auto", "on", "off"] = Field("auto", description="CoACD manifold pre-processing")
+    preprocess_resolution: int = Field(50, ge=10, description="CoACD pre-processing voxel resolution")
+    resolution: int = Field(2000, ge=100, description="CoACD sampling resolution")
+    mcts_nodes: int = Field(20, ge=1, description="CoACD tree-search nodes")
+    mcts_iterations: int = Field(150, ge=1, description="CoACD tree-search iterations")
+    mcts_max_depth: int = Field(3, ge=1, description="CoACD tree-search depth")
+    pca: bool = Field(False, description="CoACD PCA pre-alignment")
+    merge: bool = Field(True, description="merge adjacent parts whose union stays within the threshold")
+    decimate_hulls: bool = Field(True, description="simplify each hull to at most max_ch_vertex vertices")
+    max_ch_vertex: int = Field(128, ge=8, description="hull vertex cap (collision cost grows with it)")
+    max_faces: int = Field(10000, ge=0, description="decimate the original to this many faces first (0: never)")
+    seed: int = Field(0, ge=0, description="CoACD's random seed")
+
+
+class SimulationParams(_Section):
+    finger_length: float = Field(0.155, gt=0, description="F_l in metres (the Schunk SDH's finger); the object "
+                                 "is scaled to bounding radius s * F_l / pi, so the ball radius r matches F_l")
+
+
+class HandsParams(_Section):
+    S2: list[HandName] = Field(["net"], description="hands tried for sphere cages (paper: Table I)")
+    S1: list[HandName] = Field(["net"], description="hands tried for circle cages (paper: Table I)")
+
+
+class SynthesizeParams(_Section):
+    net_sphere_radius: float = Field(0.5, gt=0, description="net sphere radius, in mean edge lengths")
+    net_offset: float = Field(2.0, ge=0, description="start offset of a net sphere along the normal, mean edge lengths")
+    net_clearance: float = Field(0.2, ge=0, description="final gap of a net sphere to the object, mean edge lengths")
+    net_path_band: float = Field(1.0, gt=0, description="S1 net: ball vertices within this many mean edge "
+                                 "lengths of the path P_r(p)")
+
+
+class VerifyParams(_Section):
+    density: float = Field(1000.0, gt=0, description="object density, kg/m^3")
+    friction: float = Field(1.0, ge=0, description="friction coefficient of every body (the paper: 1)")
+    gravity: float = Field(9.81, ge=0, description="m/s^2")
+    time_step: float = Field(1.0 / 240.0, gt=0, description="simulation step, s")
+    motions: int = Field(10, ge=0, description="random rotations of the hand (the paper: 10)")
+    steps_per_motion: int = Field(100, ge=1, description="simulation steps per rotation (the paper: 100)")
+    angle: float = Field(1.0471975511965976, ge=0, description="rotation angle of one motion, rad")
+    angular_speed: float = Field(3.141592653589793, gt=0, description="angular speed of a motion, rad/s")
+    distance_threshold: float = Field(0.015, ge=0, description="pass: object within this distance of the hand, m")
+    floor_depth: float = Field(2.0, gt=0, description="floor this far below the hand's reference point, m")
+    settle_steps: int = Field(0, ge=0, description="steps with the hand still before the motions")
+    hand_mass_ratio: float = Field(10.0, gt=0, description="net mass as a multiple of the object's")
+    max_force_factor: float = Field(1000.0, gt=0, description="hand constraint force limit / weight of hand + object")
+    solver_iterations: int = Field(50, ge=1, description="PyBullet solver iterations per step")
+    contact_breaking_threshold: float = Field(0.02, gt=0, description="Bullet contact breaking threshold, object units")
+    inset_margin: bool = Field(True, description="inset hulls by PyBullet's 1 mm margin so the object keeps its size")
+
+
 class AggregateParams(_Section):
     decimals: int = Field(2, ge=0, le=6, description="decimals of the curvature and winding cells in table1.tex")
 
@@ -127,6 +187,11 @@ class Params(_Section):
     reconstruct: ReconstructParams = ReconstructParams()
     remesh: RemeshParams = RemeshParams()
     scores: ScoresParams = ScoresParams()
+    decompose: DecomposeParams = DecomposeParams()
+    simulation: SimulationParams = SimulationParams()
+    hands: HandsParams = HandsParams()
+    synthesize: SynthesizeParams = SynthesizeParams()
+    verify: VerifyParams = VerifyParams()
     aggregate: AggregateParams = AggregateParams()
 
     @field_validator("objects")

@@ -28,7 +28,7 @@ from . import recording
 from .cache import PROJECT_ROOT, Store, Task, canonical_json, library_version, sha256_file
 from .params import Params, resolve_mesh_path
 
-STAGES = ["load", "noise", "reconstruct", "remesh", "scores", "aggregate"]
+STAGES = ["load", "noise", "reconstruct", "remesh", "decompose", "scores", "synthesize", "verify", "aggregate"]
 PAPER_TABLE = PROJECT_ROOT / "data" / "paper" / "table1.csv"
 REPORT_FILES = ("results.csv", "table1.csv", "table1.tex", "table1.txt", "success_by_scale.png",
                 "paper_comparison.png")
@@ -85,7 +85,8 @@ def build_graph(params: Params, base: Path) -> list[Task]:
                     {**params.load.model_dump(), "normalize": spec.normalize, "rotate": list(spec.rotate),
                      "file_sha256": sha256_file(mesh_file)},
                     context={"path": str(mesh_file)})
-        tasks.append(load)
+        decompose = Task("decompose", {"object": obj}, params.decompose.model_dump(), {"original": load})
+        tasks += [load, decompose]
         for k in range(1, exp.samples + 1):
             noise = Task("noise", {"object": obj, "sample": k},
                          {**params.noise.model_dump(), "seed": derive_seed(exp.seed, obj, k)},
@@ -96,8 +97,20 @@ def build_graph(params: Params, base: Path) -> list[Task]:
                           {"mesh": recon})
             tasks += [noise, recon, remesh]
             for s in exp.scales_for(obj):
-                tasks.append(Task("scores", {"object": obj, "sample": k, "scale": s},
-                                  {**params.scores.model_dump(), "scale": s}, {"mesh": remesh}))
+                scores = Task("scores", {"object": obj, "sample": k, "scale": s},
+                              {**params.scores.model_dump(), "scale": s}, {"mesh": remesh})
+                tasks.append(scores)
+                for cage in ("S2", "S1"):
+                    for hand in getattr(params.hands, cage):
+                        label = {"object": obj, "sample": k, "scale": s, "hand": hand, "cage": cage}
+                        synth = Task("synthesize", label,
+                                     {**params.synthesize.model_dump(), **params.simulation.model_dump()},
+                                     {"scores": scores, "mesh": remesh, "original": load, "parts": decompose})
+                        verify = Task("verify", label,
+                                      {**params.verify.model_dump(),
+                                       "seed": derive_seed(exp.seed, "verify", obj, k, s, hand, cage)},
+                                      {"grasp": synth, "parts": decompose})
+                        tasks += [synth, verify]
     results = {task.name: task for task in tasks if task.stage in ("scores", "verify")}
     tasks.append(Task("aggregate", {}, {**params.aggregate.model_dump(), "objects": list(exp.objects),
                                         "paper_table_sha256": sha256_file(PAPER_TABLE)},
