@@ -73,15 +73,25 @@ decompose:                # CoACD on the normalised original, once per object (p
 simulation:
   finger_length: 0.155    # F_l, metres; the object is scaled to bounding radius s * F_l / pi
 
-hands:                    # which hands run for which cage type
-  S2: [net]
-  S1: [net]
+hands:                    # which hands run for which cage type (the paper's Table I)
+  S2: [net, hexapus, schunk_sdh, anthropomorphic]
+  S1: [net, two_finger, schunk_sdh, anthropomorphic]
 
 synthesize:               # the net of points; lengths in mean edge lengths of the noisy mesh
   net_sphere_radius: 0.5
   net_offset: 2.0         # start this far out along the normal ...
   net_clearance: 0.2      # ... then move back until this gap to the object remains
   net_path_band: 1.0      # S1 net: ball vertices within this distance of the path P_r(p)
+  hand:                   # articulated hands (data/hands/*.yaml): placement and autoclose
+    approach_distance: 0.5    # start this far (object units) from p along the normal ...
+    palm_clearance: 0.05      # ... and approach until the hand is this close (object units)
+    approach_tolerance: 0.1
+    max_approach_iterations: 50
+    close_threshold: 0.01     # a segment touches within this fraction of F_l
+    joint_step: 0.05          # rad, largest autoclose step
+    max_close_iterations: 4000
+    finger_collisions: true   # fingers stop against each other too (off: tips pass through)
+    inset_margin: true
 
 verify:                   # PyBullet, DIRECT mode
   density: 1000.0         # kg/m^3

@@ -144,8 +144,24 @@ class SimulationParams(_Section):
 
 
 class HandsParams(_Section):
-    S2: list[HandName] = Field(["net"], description="hands tried for sphere cages (paper: Table I)")
-    S1: list[HandName] = Field(["net"], description="hands tried for circle cages (paper: Table I)")
+    S2: list[HandName] = Field(PAPER_HANDS["S2"], description="hands tried for sphere cages (paper: Table I)")
+    S1: list[HandName] = Field(PAPER_HANDS["S1"], description="hands tried for circle cages (paper: Table I)")
+
+
+class HandOptions(_Section):
+    approach_distance: float = Field(0.5, gt=0, description="start: gap between p and the hand's nearest point, "
+                                     "object units")
+    palm_clearance: float = Field(0.05, gt=0, description="the approach stops when the hand is this close, "
+                                  "object units")
+    approach_tolerance: float = Field(0.1, gt=0, le=1, description="approach stops within this fraction of "
+                                      "palm_clearance")
+    max_approach_iterations: int = Field(50, ge=1, description="cap on approach steps")
+    close_threshold: float = Field(0.01, gt=0, description="a segment 'touches' within this fraction of F_l")
+    joint_step: float = Field(0.05, gt=0, description="largest autoclose joint step, rad")
+    max_close_iterations: int = Field(4000, ge=1, description="cap on autoclose steps")
+    finger_collisions: bool = Field(True, description="fingers also stop against each other (and collide in "
+                                    "verify); off lets opposing fingertips pass through each other")
+    inset_margin: bool = Field(True, description="build the object exactly as verify does")
 
 
 class SynthesizeParams(_Section):
@@ -154,6 +170,7 @@ class SynthesizeParams(_Section):
     net_clearance: float = Field(0.2, ge=0, description="final gap of a net sphere to the object, mean edge lengths")
     net_path_band: float = Field(1.0, gt=0, description="S1 net: ball vertices within this many mean edge "
                                  "lengths of the path P_r(p)")
+    hand: HandOptions = Field(HandOptions(), description="placement and autoclose of the articulated hands")
 
 
 class VerifyParams(_Section):

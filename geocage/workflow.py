@@ -30,8 +30,8 @@ from .params import Params, resolve_mesh_path
 
 STAGES = ["load", "noise", "reconstruct", "remesh", "decompose", "scores", "synthesize", "verify", "aggregate"]
 PAPER_TABLE = PROJECT_ROOT / "data" / "paper" / "table1.csv"
-REPORT_FILES = ("results.csv", "table1.csv", "table1.tex", "table1.txt", "success_by_scale.png",
-                "paper_comparison.png")
+REPORT_FILES = ("results.csv", "timings.csv", "table1.csv", "table1.tex", "table1.txt", "table1_vs_paper.md",
+                "success_by_scale.png", "paper_comparison.png")
 LIBRARIES_RECORDED = ("numpy", "scipy", "trimesh", "open3d", "pymeshlab", "gpytoolbox",
                       "potpourri3d", "coacd", "pybullet", "rerun-sdk")
 TEST_DELAY_ENV = "GEOCAGE_TEST_DELAY"  # "stage=seconds": tests only, to kill a task mid-write

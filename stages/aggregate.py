@@ -162,6 +162,32 @@ def _plain_percent(value) -> str:
     return "-" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{100 * value:.0f}%"
 
 
+def comparison_markdown(table: pd.DataFrame, paper: pd.DataFrame) -> str:
+    """This project's Table I next to the paper's, cell by cell, as a markdown table."""
+    merged = table.merge(paper, on=["object", "scale"], how="left", suffixes=("", "_paper"))
+    hands = [c for c in _hand_columns(table, "S2") + _hand_columns(table, "S1") if c in paper.columns]
+    header = ["object", "scale", "S/π ours", "S/π paper", "W/π ours", "W/π paper"]
+    for column in hands:
+        header += [f"{column} ours", f"{column} paper"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for _, row in merged.iterrows():
+        cells = [str(row["object"]), f"{row['scale']:g}",
+                 f"{row['sphere_score_pi_mean']:.2f} ± {row['sphere_score_pi_std']:.2f}",
+                 _paper_cell(row, "sphere_score_pi"),
+                 f"{row['winding_pi_mean']:.2f} ± {row['winding_pi_std']:.2f}", _paper_cell(row, "winding_pi")]
+        for column in hands:
+            cells += [_plain_percent(row[column]), _plain_percent(row[f"{column}_paper"])]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _paper_cell(row, name: str) -> str:
+    mean = row.get(f"{name}_mean_paper")
+    if mean is None or (isinstance(mean, float) and math.isnan(mean)):
+        return "-"
+    return f"{mean:.2f} ± {row[f'{name}_std_paper']:.2f}"
+
+
 def plot_success_by_scale(table: pd.DataFrame, path) -> None:
     import matplotlib
 
@@ -224,9 +250,11 @@ def plot_paper_comparison(table: pd.DataFrame, paper: pd.DataFrame, path) -> Non
 
 
 def run(ctx) -> dict:
-    scores, verifies = [], []
+    scores, verifies, timings = [], [], []
     for name, folder in sorted(ctx.inputs.items()):
         meta = json.loads((folder / "meta.json").read_text())
+        timings.append({**{k: meta["label"].get(k) for k in ("object", "scale", "sample", "hand", "cage")},
+                        "stage": meta["stage"], "wall_time_s": round(meta["wall_time"], 4)})
         if meta["stage"] == "scores":
             scores.append({**meta["label"], **meta["summary"]})
         elif meta["stage"] == "verify":
@@ -235,6 +263,7 @@ def run(ctx) -> dict:
     objects = ctx.params["objects"]
     table = table1(results, objects)
     results.to_csv(ctx.out / "results.csv", index=False, float_format="%.6g")
+    pd.DataFrame(timings).to_csv(ctx.out / "timings.csv", index=False)
     table.to_csv(ctx.out / "table1.csv", index=False, float_format="%.6g")
     (ctx.out / "table1.tex").write_text(table1_latex(table, ctx.params["decimals"]))
     text = table1_text(table)
@@ -242,6 +271,7 @@ def run(ctx) -> dict:
     plot_success_by_scale(table, ctx.out / "success_by_scale.png")
     paper = pd.read_csv(ctx.context["paper_table"])
     plot_paper_comparison(table, paper, ctx.out / "paper_comparison.png")
+    (ctx.out / "table1_vs_paper.md").write_text(comparison_markdown(table, paper))
     recording.log_text(ctx.rec, "aggregate/table1", "```\n" + text + "\n```")
     for image in ("success_by_scale.png", "paper_comparison.png"):
         ctx.rec.log(f"aggregate/{image[:-4]}", recording.rr.EncodedImage(path=ctx.out / image))

@@ -400,7 +400,9 @@ def hand_base_pose(point: np.ndarray, normal: np.ndarray, axis: np.ndarray | Non
 
 
 # --------------------------------------------------------------------------- runner
-SOURCES = ("geocage/meshio.py", "geocage/recording.py", "geocage/physics.py", "stages/decompose.py")
+SOURCES = ("geocage/meshio.py", "geocage/recording.py", "geocage/physics.py", "stages/decompose.py",
+           "geocage/hands.py", "geocage/grasping.py", "data/hands/hexapus.yaml", "data/hands/two_finger.yaml",
+           "data/hands/schunk_sdh.yaml", "data/hands/anthropomorphic.yaml")
 LIBRARIES = ("numpy", "scipy", "open3d", "pybullet")
 NET = "net"
 
@@ -461,10 +463,11 @@ def run(ctx) -> dict:
         from geocage.grasping import synthesize_hand_grasp
 
         closed = synthesize_hand_grasp(parts, hand, points[0], normals[0], np.asarray(axis), cage,
-                                       metres_per_unit, finger_length=params["finger_length"],
-                                       **params.get("hand_options", {}))
+                                       metres_per_unit, finger_length=params["finger_length"], **params["hand"])
         grasp.update(closed)
-        summary = {k: closed[k] for k in ("min_distance",) if k in closed}
+        summary = {k: closed[k] for k in ("min_distance", "all_fingers_closed", "approach_blocked") if k in closed}
+        if closed.get("approach_blocked"):
+            ctx.warn("the hand could not start clear of the object; it was backed off")
     with open(ctx.out / "grasp.json", "w") as handle:
         json.dump(grasp, handle, indent=1, sort_keys=True)
 

@@ -318,7 +318,9 @@ class _Timeline:
 
 
 # --------------------------------------------------------------------------- runner
-SOURCES = ("geocage/physics.py", "geocage/recording.py", "stages/decompose.py")
+SOURCES = ("geocage/physics.py", "geocage/recording.py", "stages/decompose.py", "geocage/hands.py",
+           "geocage/grasping.py", "data/hands/hexapus.yaml", "data/hands/two_finger.yaml",
+           "data/hands/schunk_sdh.yaml", "data/hands/anthropomorphic.yaml")
 LIBRARIES = ("pybullet", "numpy", "scipy")
 RESULT_LABELS = ("object", "scale", "sample", "hand", "cage")
 
@@ -330,7 +332,7 @@ def hand_of(grasp: dict, params: dict):
         return np.asarray(spheres["centres"], dtype=np.float64), np.asarray(spheres["radii"], dtype=np.float64)
     from geocage.grasping import articulated_hand_builder
 
-    return articulated_hand_builder(grasp, finger_length=grasp["finger_length"])
+    return articulated_hand_builder(grasp, mass_ratio=params["hand_mass_ratio"])
 
 
 def run(ctx) -> dict:

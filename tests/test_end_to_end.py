@@ -16,7 +16,9 @@ from conftest import run_pipeline, stage_counts, write_params
 from geocage.recording import recording_entities
 from stages.aggregate import wilson_interval
 
-SMALL = {"verify": {"motions": 3}, "decompose": {"max_faces": 2000, "mcts_iterations": 40, "resolution": 1000}}
+SMALL = {"verify": {"motions": 3}, "decompose": {"max_faces": 2000, "mcts_iterations": 40, "resolution": 1000},
+         "hands": {"S2": ["hexapus"], "S1": ["net"]}}
+HAND = {"S2": "hexapus", "S1": "net"}
 
 
 @pytest.fixture(scope="module")
@@ -64,10 +66,11 @@ def test_table1_cells_match_the_verify_and_score_results(run):
         for cage in ("S2", "S1"):
             runs = [v["passed"] for v in verifies if v["object"] == obj and v["cage"] == cage]
             rate = sum(runs) / len(runs)
-            assert math.isclose(row[f"net_{cage}"], rate)
+            column = f"{HAND[cage]}_{cage}"
+            assert math.isclose(row[column], rate)
             low, high = wilson_interval(sum(runs), len(runs))
-            assert math.isclose(row[f"net_{cage}_ci_low"], low, abs_tol=1e-5)
-            assert math.isclose(row[f"net_{cage}_ci_high"], high, abs_tol=1e-5)
+            assert math.isclose(row[f"{column}_ci_low"], low, abs_tol=1e-5)
+            assert math.isclose(row[f"{column}_ci_high"], high, abs_tol=1e-5)
         line = next(l for l in tex.splitlines() if l.startswith(obj.capitalize() + " & 1 &"))
         cells = [c.strip() for c in line.rstrip("\\ ").split("&")]
         assert cells[2] == f"${np.mean(sphere):.2f} \\pm {np.std(sphere):.2f}$"
@@ -111,6 +114,7 @@ def test_plots_and_recordings_hold_the_outcome(run):
     entities = recording_entities(run["reports"] / "recordings" / "aggregate.rrd")
     assert {"/aggregate/table1", "/aggregate/success_by_scale", "/aggregate/paper_comparison"} <= entities
     cup = recording_entities(run["reports"] / "recordings" / "cup.rrd")
-    assert any(e.startswith("/verify/k01/s1/net/S2/object") for e in cup)
+    assert any(e.startswith("/verify/k01/s1/hexapus/S2/object") for e in cup)
+    assert any(e.startswith("/verify/k01/s1/net/S1/hand") for e in cup)
     assert any(e.startswith("/decompose/parts/") for e in cup)
     assert "/synthesize/k01/s1/net/S1/net" in cup

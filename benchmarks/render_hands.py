@@ -1,0 +1,141 @@
+"""Pictures of each hand closed on an object, like the paper's Fig. 8.
+
+For every hand and each of its cages: synthesize a grasp at scale 1 (S2 on a unit
+sphere, S1 around the bar of the dumbbells, both grasped from the top), then
+render the closed hand and the object with PyBullet's TinyRenderer in DIRECT mode
+(no display needed). One PNG per hand, a panel per cage, in
+``reports/figures/hand_<name>.png``. Run from the repository root::
+
+    python benchmarks/render_hands.py              # all four hands, ~10 s
+    python benchmarks/render_hands.py hexapus
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+import trimesh
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from geocage import physics  # noqa: E402
+from geocage.grasping import load_hand_body, set_joint_angles, synthesize_hand_grasp  # noqa: E402
+from geocage.hands import HAND_NAMES, load_hand  # noqa: E402
+
+FINGER_LENGTH = 0.155
+METRES_PER_UNIT = FINGER_LENGTH / np.pi  # scale 1
+OBJECT_COLOUR = (0.55, 0.75, 0.95, 1.0)
+
+
+def sphere_parts():
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
+    return [(ball.vertices, ball.faces)]
+
+
+def dumbbell_parts():
+    left = trimesh.creation.icosphere(subdivisions=3, radius=0.35)
+    right = left.copy()
+    left.apply_translation([-0.7, 0.0, 0.0])
+    right.apply_translation([0.7, 0.0, 0.0])
+    bar = trimesh.creation.cylinder(radius=0.12, height=1.4, sections=32)
+    bar.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
+    return [(mesh.vertices / 1.05, mesh.faces) for mesh in (left, right, bar)]
+
+
+# cage -> (object name, parts, grasp point, normal, major axis), object units
+# camera per cage: (yaw, pitch) in degrees; S1 is seen from below, to show the wrap
+CAMERAS = {"S2": (35.0, -20.0), "S1": (50.0, 25.0)}
+SCENES = {
+    "S2": ("sphere", sphere_parts, [0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]),
+    "S1": ("dumbbells", dumbbell_parts, [0.0, 0.0, 0.12 / 1.05], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]),
+}
+
+
+def add_visual_mesh(client: int, parts, metres_per_unit: float, colour) -> int:
+    """A static, visual-only body showing the object's parts (metres)."""
+    mesh = trimesh.util.concatenate([trimesh.Trimesh(v * metres_per_unit, f) for v, f in parts])
+    mesh.unmerge_vertices()  # flat shading: one normal per face corner
+    shape = p.createVisualShape(p.GEOM_MESH, vertices=mesh.vertices.tolist(),
+                                indices=mesh.faces.reshape(-1).tolist(),
+                                normals=mesh.vertex_normals.tolist(), rgbaColor=list(colour),
+                                physicsClientId=client)
+    return p.createMultiBody(0.0, -1, shape, physicsClientId=client)
+
+
+def render(client: int, target, *, distance: float, yaw: float, pitch: float,
+           width: int = 720, height: int = 540) -> np.ndarray:
+    """RGB image (height, width, 3) uint8 from an orbit camera about ``target``."""
+    view = p.computeViewMatrixFromYawPitchRoll(list(target), distance, yaw, pitch, 0.0, 2,
+                                               physicsClientId=client)
+    projection = p.computeProjectionMatrixFOV(40.0, width / height, 0.01, 5.0,
+                                              physicsClientId=client)
+    _, _, rgba, _, _ = p.getCameraImage(width, height, view, projection,
+                                        renderer=p.ER_TINY_RENDERER,
+                                        lightDirection=[0.4, -0.6, 1.0], shadow=1,
+                                        physicsClientId=client)
+    return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
+
+
+def hand_picture(hand: str, cage: str) -> tuple[np.ndarray, dict, str]:
+    name, make, point, normal, axis = SCENES[cage]
+    parts = make()
+    grasp = synthesize_hand_grasp(parts, hand, np.array(point), np.array(normal),
+                                  np.array(axis), cage, METRES_PER_UNIT,
+                                  finger_length=FINGER_LENGTH)
+    spec = load_hand(hand)
+    with physics.simulation(gravity=0.0) as client:
+        add_visual_mesh(client, parts, METRES_PER_UNIT, OBJECT_COLOUR)
+        body, indices = load_hand_body(client, spec, FINGER_LENGTH,
+                                       position=np.array(grasp["base_position"]),
+                                       orientation=np.array(grasp["base_orientation"]),
+                                       fixed_base=True)
+        set_joint_angles(client, body, indices, dict(zip(grasp["joint_names"],
+                                                         grasp["joint_angles"])))
+        low, high = physics.aabb(client, body)
+        centre = 0.5 * (low + high)
+        size = float(np.linalg.norm(high - low))
+        yaw, pitch = CAMERAS[cage]
+        image = render(client, centre, distance=1.1 * size + 0.05, yaw=yaw, pitch=pitch)
+    return image, grasp, name
+
+
+def main(argv=None) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("hands", nargs="*", default=list(HAND_NAMES))
+    parser.add_argument("--out", default=str(ROOT / "reports/figures"))
+    args = parser.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for hand in args.hands:
+        spec = load_hand(hand)
+        cages = [cage for cage in ("S2", "S1") if cage in spec.cages]
+        figure, axes = plt.subplots(1, len(cages), figsize=(5.2 * len(cages), 4.3),
+                                    squeeze=False)
+        for ax, cage in zip(axes[0], cages):
+            image, grasp, name = hand_picture(hand, cage)
+            closed = sum(s["touching"] for s in grasp["fingers"].values())
+            ax.imshow(image)
+            ax.set_title(f"{cage} cage on the {name} (scale 1): {closed}/{len(grasp['fingers'])} "
+                         f"fingers touching", fontsize=9)
+            ax.axis("off")
+        figure.suptitle(f"{hand}: {len(spec.fingers)} fingers, {spec.dof} DOF, "
+                        f"F_l = {FINGER_LENGTH} m", fontsize=11)
+        figure.tight_layout()
+        path = out / f"hand_{hand}.png"
+        figure.savefig(path, dpi=110)
+        plt.close(figure)
+        print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,525 @@
+"""Articulated robot hands described in data (paper Section IV-D, Fig. 6).
+
+Each hand is one YAML file under ``data/hands/`` (links, joints, limits, preshapes);
+:func:`load_hand` validates it into a :class:`HandSpec` and :func:`hand_urdf` turns
+that into the URDF text PyBullet loads. Nothing about a particular hand is written
+in code.
+
+Units and frames
+----------------
+* Every length in a hand file is a fraction of the finger length ``F_l`` (= the
+  geodesic-ball radius r), so a hand has the size of the experiment it is used in;
+  :func:`hand_urdf` multiplies them by ``finger_length`` (metres). Angles are
+  degrees in the files and radians everywhere in code.
+* The hand frame is the palm frame: origin at the centre of the palm's front face,
+  +z the palm normal pointing *at* the object, +x the direction of the stretched
+  fingers that must lie across the major axis of an S1 ball.
+* A finger is a chain of segments. A segment has a joint at its root and a box
+  from the root along its own +x (``length`` x ``width`` along y x ``thickness``
+  along z, centred on the x axis). The next segment's root sits ``length`` along x
+  unless ``offset`` says otherwise. The default joint axis is (0, -1, 0): a positive
+  angle turns the segment's +x towards its +z, i.e. *positive angles close the
+  finger* towards the side the finger's +z faces.
+* A finger's ``mount`` places its root frame in the palm frame, either by ``xyz``
+  or by ``radius`` / ``azimuth_deg`` / ``height`` (x = r cos a, y = r sin a,
+  z = height), with URDF fixed-axis ``rpy_deg``.
+
+Other file keys: ``cages`` (which of S2 / S1 the hand is used for), ``couplings``
+(a follower joint driven by a leader joint: ``follower = multiplier x leader``;
+PyBullet ignores URDF ``<mimic>``, so the code applies it), ``preshapes`` (joint
+angles per cage before closing; joints not named are 0), ``extends`` +
+``keep_fingers`` (a hand made of some fingers of another hand, e.g. the 2-finger
+hand from the hexapus). ``closes: false`` marks a joint that autoclose leaves at
+its preshape angle (the SDH's finger rotation, the anthropomorphic palm joint).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Literal, Optional
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+HANDS_DIR = Path(__file__).resolve().parent.parent / "data" / "hands"
+HAND_NAMES = ("hexapus", "two_finger", "schunk_sdh", "anthropomorphic")
+CAGES = ("S2", "S1")
+
+
+class HandSpecError(ValueError):
+    """A hand file is missing, malformed or inconsistent; the message names the file
+    and the key."""
+
+
+# ------------------------------------------------------------------ file schema
+
+Vector3 = tuple[float, float, float]
+Colour = tuple[float, float, float, float]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class SegmentFile(_Strict):
+    name: str = Field(min_length=1)
+    joint: Literal["revolute", "fixed"] = "revolute"
+    axis: Vector3 = (0.0, -1.0, 0.0)  # in the segment's frame; default: positive closes
+    limits_deg: Optional[tuple[float, float]] = None  # required for a revolute joint
+    closes: Optional[bool] = None  # autoclose moves it; default True for revolute
+    offset: Optional[Vector3] = None  # root position in the previous segment's frame
+    length: float = Field(gt=0)
+    width: float = Field(gt=0)
+    thickness: float = Field(gt=0)
+    colour: Optional[Colour] = None
+
+    @model_validator(mode="after")
+    def _joint_fields(self):
+        if self.joint == "revolute":
+            if self.limits_deg is None:
+                raise ValueError("a revolute joint needs limits_deg: [lower, upper]")
+            if self.limits_deg[0] > self.limits_deg[1]:
+                raise ValueError(f"limits_deg lower > upper: {list(self.limits_deg)}")
+            if np.linalg.norm(self.axis) < 1e-9:
+                raise ValueError("axis must be non-zero")
+        else:
+            if self.limits_deg is not None or self.closes:
+                raise ValueError("a fixed joint takes no limits_deg and does not close")
+        return self
+
+
+class MountFile(_Strict):
+    xyz: Optional[Vector3] = None
+    radius: Optional[float] = Field(default=None, ge=0)
+    azimuth_deg: Optional[float] = None
+    height: float = 0.0
+    rpy_deg: Vector3 = (0.0, 0.0, 0.0)
+
+    @model_validator(mode="after")
+    def _one_position(self):
+        polar = self.radius is not None or self.azimuth_deg is not None
+        if (self.xyz is None) == (not polar):
+            raise ValueError("give either xyz or radius + azimuth_deg (+ height)")
+        if polar and (self.radius is None or self.azimuth_deg is None):
+            raise ValueError("radius and azimuth_deg go together")
+        if self.xyz is not None and self.height != 0.0:
+            raise ValueError("height is only for radius + azimuth_deg mounts")
+        return self
+
+    def position(self) -> np.ndarray:
+        if self.xyz is not None:
+            return np.asarray(self.xyz, dtype=np.float64)
+        angle = np.radians(self.azimuth_deg)
+        return np.array([self.radius * np.cos(angle), self.radius * np.sin(angle), self.height])
+
+
+class FingerFile(_Strict):
+    name: str = Field(min_length=1)
+    model: str
+    mount: MountFile
+
+
+class PalmFile(_Strict):
+    shape: Literal["cylinder", "box"]
+    radius: Optional[float] = Field(default=None, gt=0)  # cylinder
+    length: Optional[float] = Field(default=None, gt=0)  # box, along x
+    width: Optional[float] = Field(default=None, gt=0)  # box, along y
+    thickness: float = Field(gt=0)  # along z, behind the front face
+    colour: Optional[Colour] = None
+
+    @model_validator(mode="after")
+    def _dimensions(self):
+        if self.shape == "cylinder" and (self.radius is None or self.length or self.width):
+            raise ValueError("a cylinder palm takes radius and thickness")
+        if self.shape == "box" and (self.radius is not None or not self.length or not self.width):
+            raise ValueError("a box palm takes length, width and thickness")
+        return self
+
+
+class CouplingFile(_Strict):
+    leader: str
+    follower: str
+    multiplier: float = 1.0
+
+
+class HandFile(_Strict):
+    name: str
+    description: str = ""
+    sources: list[str] = []
+    cages: list[Literal["S2", "S1"]] = Field(min_length=1)
+    palm: PalmFile
+    finger_colour: Optional[Colour] = None
+    finger_models: dict[str, list[SegmentFile]]
+    fingers: list[FingerFile] = Field(min_length=1)
+    couplings: list[CouplingFile] = []
+    preshapes: dict[Literal["S2", "S1"], dict[str, float]]
+
+
+# ------------------------------------------------------------------- the spec
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """One URDF joint (revolute or fixed) and the segment link after it."""
+
+    name: str  # "<finger>_<segment>"; the link is "<name>_link"
+    finger: str
+    parent: str  # parent link name
+    origin_xyz: np.ndarray  # (3,) in F_l, in the parent link's frame
+    origin_rpy: np.ndarray  # (3,) rad, URDF fixed-axis roll-pitch-yaw
+    kind: str  # "revolute" | "fixed"
+    axis: np.ndarray  # (3,) unit, in the joint frame
+    lower: float  # rad (0 for fixed)
+    upper: float
+    closes: bool  # moved by autoclose
+    length: float  # segment box, in F_l
+    width: float
+    thickness: float
+    colour: tuple
+
+
+@dataclass(frozen=True)
+class HandSpec:
+    """A validated hand: joints in URDF order, couplings and preshapes (radians)."""
+
+    name: str
+    path: Path
+    description: str
+    sources: tuple
+    cages: tuple
+    palm: PalmFile
+    fingers: tuple  # finger names in file order
+    joints: tuple  # JointSpec, URDF order (a finger's segments root to tip)
+    couplings: dict  # follower -> (leader, multiplier)
+    preshapes: dict  # cage -> {revolute joint name: angle (rad)}, followers included
+
+    def joint(self, name: str) -> JointSpec:
+        for joint in self.joints:
+            if joint.name == name:
+                return joint
+        raise KeyError(f"hand {self.name!r} has no joint {name!r}")
+
+    def finger_joints(self, finger: str) -> list[JointSpec]:
+        return [joint for joint in self.joints if joint.finger == finger]
+
+    def closing_joints(self, finger: str) -> list[JointSpec]:
+        """The joints autoclose moves, proximal first."""
+        return [joint for joint in self.finger_joints(finger) if joint.closes]
+
+    @property
+    def revolute_joints(self) -> list[str]:
+        """Every revolute URDF joint (coupling followers included), URDF order."""
+        return [joint.name for joint in self.joints if joint.kind == "revolute"]
+
+    @property
+    def dof(self) -> int:
+        """Independent degrees of freedom (revolute joints minus followers)."""
+        return len(movable_joints(self))
+
+
+def movable_joints(spec: HandSpec) -> list[str]:
+    """Names of the hand's degrees of freedom: the revolute joints that are not driven
+    by a coupling, in URDF order (SDH: 7; its coupled eighth URDF joint is left out)."""
+    return [name for name in spec.revolute_joints if name not in spec.couplings]
+
+
+def apply_couplings(spec: HandSpec, angles: dict) -> dict:
+    """Fill in coupling followers: ``follower = multiplier x leader`` (radians).
+
+    angles : {joint name: angle} for the hand's degrees of freedom -> a new dict with
+    every revolute joint (missing DOFs are 0).
+    """
+    full = {name: float(angles.get(name, 0.0)) for name in spec.revolute_joints}
+    for follower, (leader, multiplier) in spec.couplings.items():
+        if follower in angles and abs(angles[follower] - multiplier * full[leader]) > 1e-9:
+            raise ValueError(f"{follower} is coupled to {leader} (x{multiplier}); "
+                             f"do not set it on its own")
+        full[follower] = multiplier * full[leader]
+    return full
+
+
+# --------------------------------------------------------------------- loading
+
+
+def _read_yaml(path: Path) -> dict:
+    if not path.is_file():
+        raise HandSpecError(f"{path}: no such hand file")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise HandSpecError(f"{path}: not valid YAML: {error}") from None
+    if not isinstance(data, dict):
+        raise HandSpecError(f"{path}: expected a mapping of keys, got {type(data).__name__}")
+    return data
+
+
+def _resolve_extends(path: Path, data: dict, seen: tuple = ()) -> dict:
+    """Merge ``extends: other`` (keys of this file win) and apply ``keep_fingers``."""
+    if "extends" not in data:
+        if "keep_fingers" in data:
+            raise HandSpecError(f"{path}: keep_fingers: only valid together with extends")
+        return data
+    parent_name = data["extends"]
+    if not isinstance(parent_name, str):
+        raise HandSpecError(f"{path}: extends: expected a hand name, got {parent_name!r}")
+    parent_path = path.parent / f"{parent_name}.yaml"
+    if parent_path in seen:
+        raise HandSpecError(f"{path}: extends: cycle through {parent_name!r}")
+    parent = _resolve_extends(parent_path, _read_yaml(parent_path), seen + (path,))
+    merged = dict(parent)
+    merged.update({key: value for key, value in data.items()
+                   if key not in ("extends", "keep_fingers")})
+    keep = data.get("keep_fingers")
+    if keep is not None:
+        names = [finger.get("name") for finger in parent.get("fingers", [])
+                 if isinstance(finger, dict)]
+        missing = [name for name in keep if name not in names]
+        if missing:
+            raise HandSpecError(f"{path}: keep_fingers: {parent_name} has no finger(s) "
+                                f"{missing}; it has {names}")
+        merged["fingers"] = [finger for finger in parent["fingers"] if finger["name"] in keep]
+    return merged
+
+
+def _format_errors(path: Path, error: ValidationError) -> str:
+    lines = []
+    for item in error.errors():
+        key = ".".join(str(part) for part in item["loc"]) or "(top level)"
+        lines.append(f"{path}: {key}: {item['msg']}")
+    return "\n".join(lines)
+
+
+def _fail(path: Path, key: str, message: str):
+    raise HandSpecError(f"{path}: {key}: {message}")
+
+
+def load_hand(name: str, *, folder: Path | str | None = None) -> HandSpec:
+    """Load and validate ``<folder>/<name>.yaml`` (default folder: data/hands).
+
+    Raises
+    ------
+    HandSpecError
+        With a message ``"<file>: <key>: <what is wrong>"``.
+    """
+    folder = HANDS_DIR if folder is None else Path(folder)
+    path = folder / f"{name}.yaml"
+    data = _resolve_extends(path, _read_yaml(path))
+    try:
+        hand = HandFile.model_validate(data)
+    except ValidationError as error:
+        raise HandSpecError(_format_errors(path, error)) from None
+    if hand.name != name:
+        _fail(path, "name", f"must match the file name {name!r}, got {hand.name!r}")
+
+    default_colour = hand.finger_colour or (0.85, 0.55, 0.2, 1.0)
+    joints: list[JointSpec] = []
+    fingers = []
+    for index, finger in enumerate(hand.fingers):
+        key = f"fingers.{index}"
+        if finger.name in fingers:
+            _fail(path, f"{key}.name", f"duplicate finger name {finger.name!r}")
+        fingers.append(finger.name)
+        if finger.model not in hand.finger_models:
+            _fail(path, f"{key}.model", f"unknown finger model {finger.model!r}; "
+                                        f"finger_models has {sorted(hand.finger_models)}")
+        segments = hand.finger_models[finger.model]
+        if not segments:
+            _fail(path, f"finger_models.{finger.model}", "needs at least one segment")
+        local = [segment.name for segment in segments]
+        if len(set(local)) != len(local):
+            _fail(path, f"finger_models.{finger.model}", f"duplicate segment names {local}")
+        parent = "palm"
+        previous = None
+        for segment in segments:
+            if previous is None:
+                xyz = finger.mount.position() + (np.asarray(segment.offset)
+                                                 if segment.offset is not None else 0.0)
+                rpy = np.radians(finger.mount.rpy_deg)
+            else:
+                xyz = (np.asarray(segment.offset, dtype=np.float64) if segment.offset is not None
+                       else np.array([previous.length, 0.0, 0.0]))
+                rpy = np.zeros(3)
+            revolute = segment.joint == "revolute"
+            axis = np.asarray(segment.axis, dtype=np.float64)
+            joint = JointSpec(
+                name=f"{finger.name}_{segment.name}", finger=finger.name, parent=parent,
+                origin_xyz=np.asarray(xyz, dtype=np.float64), origin_rpy=rpy,
+                kind=segment.joint, axis=axis / np.linalg.norm(axis),
+                lower=float(np.radians(segment.limits_deg[0])) if revolute else 0.0,
+                upper=float(np.radians(segment.limits_deg[1])) if revolute else 0.0,
+                closes=bool(revolute and (segment.closes is None or segment.closes)),
+                length=segment.length, width=segment.width, thickness=segment.thickness,
+                colour=tuple(segment.colour or default_colour))
+            joints.append(joint)
+            parent = f"{joint.name}_link"
+            previous = segment
+    by_name = {joint.name: joint for joint in joints}
+
+    couplings = {}
+    for index, coupling in enumerate(hand.couplings):
+        key = f"couplings.{index}"
+        for role in ("leader", "follower"):
+            joint = by_name.get(getattr(coupling, role))
+            if joint is None or joint.kind != "revolute":
+                _fail(path, f"{key}.{role}", f"{getattr(coupling, role)!r} is not a revolute "
+                                            f"joint of this hand")
+            if joint.closes:
+                _fail(path, f"{key}.{role}", f"coupled joint {joint.name!r} must have "
+                                            f"closes: false (autoclose moves joints one by one)")
+        if coupling.follower in couplings or coupling.follower == coupling.leader:
+            _fail(path, f"{key}.follower", f"{coupling.follower!r} is already driven")
+        couplings[coupling.follower] = (coupling.leader, float(coupling.multiplier))
+    for follower, (leader, _) in couplings.items():
+        if leader in couplings:
+            _fail(path, "couplings", f"leader {leader!r} is itself a follower")
+
+    for cage in hand.cages:
+        if cage not in hand.preshapes:
+            _fail(path, "preshapes", f"no preshape for cage {cage!r} listed in cages")
+    spec = HandSpec(name=hand.name, path=path, description=hand.description.strip(),
+                    sources=tuple(hand.sources), cages=tuple(hand.cages), palm=hand.palm,
+                    fingers=tuple(fingers), joints=tuple(joints), couplings=couplings,
+                    preshapes={})
+    preshapes = {}
+    for cage, angles in hand.preshapes.items():
+        for joint_name, degrees in angles.items():
+            key = f"preshapes.{cage}.{joint_name}"
+            joint = by_name.get(joint_name)
+            if joint is None or joint.kind != "revolute":
+                _fail(path, key, f"not a revolute joint of this hand; joints are "
+                                 f"{spec.revolute_joints}")
+            if joint_name in couplings:
+                _fail(path, key, f"is driven by {couplings[joint_name][0]!r}; set the leader")
+            if not np.radians(degrees) >= joint.lower - 1e-12 or \
+                    not np.radians(degrees) <= joint.upper + 1e-12:
+                _fail(path, key, f"{degrees} deg is outside the joint's limits "
+                                 f"[{np.degrees(joint.lower):g}, {np.degrees(joint.upper):g}] deg")
+        full = apply_couplings(spec, {name: float(np.radians(value))
+                                      for name, value in angles.items()})
+        for follower in couplings:
+            joint = by_name[follower]
+            if not joint.lower - 1e-9 <= full[follower] <= joint.upper + 1e-9:
+                _fail(path, f"preshapes.{cage}", f"coupled {follower!r} would be at "
+                                                 f"{np.degrees(full[follower]):g} deg, outside "
+                                                 f"its limits")
+        preshapes[cage] = full
+    return replace(spec, preshapes=preshapes)
+
+
+# ------------------------------------------------------------------------ URDF
+
+
+def _box_inertia(mass: float, size: np.ndarray) -> np.ndarray:
+    x, y, z = size
+    return mass / 12.0 * np.array([y * y + z * z, x * x + z * z, x * x + y * y])
+
+
+def _cylinder_inertia(mass: float, radius: float, height: float) -> np.ndarray:
+    side = mass * (3 * radius * radius + height * height) / 12.0
+    return np.array([side, side, 0.5 * mass * radius * radius])
+
+
+def _vec(values) -> str:
+    return " ".join(f"{float(v):.10g}" for v in values)
+
+
+def _link_xml(name: str, geometry: str, origin: np.ndarray, mass: float,
+              inertia: np.ndarray, colour) -> str:
+    ixx, iyy, izz = np.maximum(inertia, 1e-12)
+    return f"""  <link name="{name}">
+    <inertial><origin xyz="{_vec(origin)}"/><mass value="{mass:.10g}"/>
+      <inertia ixx="{ixx:.10g}" ixy="0" ixz="0" iyy="{iyy:.10g}" iyz="0" izz="{izz:.10g}"/></inertial>
+    <visual><origin xyz="{_vec(origin)}"/><geometry>{geometry}</geometry>
+      <material name="{name}_colour"><color rgba="{_vec(colour)}"/></material></visual>
+    <collision><origin xyz="{_vec(origin)}"/><geometry>{geometry}</geometry></collision>
+  </link>"""
+
+
+def hand_urdf(spec: HandSpec, finger_length: float, *, total_mass: float = 1.0,
+              effort: float = 1000.0, velocity: float = 10.0) -> str:
+    """URDF text of a hand scaled to ``finger_length`` metres.
+
+    Parameters
+    ----------
+    spec : HandSpec
+    finger_length : float
+        F_l in metres; every length of the hand file is multiplied by it.
+    total_mass : float
+        Mass of the whole hand, kg, spread over the links in proportion to their
+        volume (uniform density); inertias are those of the boxes / cylinder.
+    effort, velocity : float
+        The URDF joint limits' effort (N m) and velocity (rad/s); PyBullet uses them
+        only as defaults, the hand builder sets its own motor forces.
+
+    The base link is ``palm``; each segment is a link ``<joint>_link``. Coupled
+    joints carry a ``<mimic>`` tag for other tools (PyBullet ignores it).
+    """
+    if finger_length <= 0:
+        raise ValueError(f"finger_length must be > 0, got {finger_length}")
+    if total_mass <= 0:
+        raise ValueError(f"total_mass must be > 0, got {total_mass}")
+    scale = float(finger_length)
+    palm = spec.palm
+    thickness = palm.thickness * scale
+    if palm.shape == "cylinder":
+        radius = palm.radius * scale
+        palm_volume = np.pi * radius * radius * thickness
+        palm_geometry = f'<cylinder radius="{radius:.10g}" length="{thickness:.10g}"/>'
+    else:
+        size = np.array([palm.length, palm.width, palm.thickness]) * scale
+        palm_volume = float(np.prod(size))
+        palm_geometry = f'<box size="{_vec(size)}"/>'
+    sizes = [np.array([j.length, j.width, j.thickness]) * scale for j in spec.joints]
+    volumes = np.array([palm_volume] + [float(np.prod(size)) for size in sizes])
+    masses = total_mass * volumes / volumes.sum()
+
+    if palm.shape == "cylinder":
+        palm_inertia = _cylinder_inertia(masses[0], palm.radius * scale, thickness)
+    else:
+        palm_inertia = _box_inertia(masses[0], np.array([palm.length, palm.width,
+                                                          palm.thickness]) * scale)
+    parts = [f'<?xml version="1.0"?>\n<robot name="{spec.name}">',
+             _link_xml("palm", palm_geometry, np.array([0.0, 0.0, -0.5 * thickness]),
+                       masses[0], palm_inertia, palm.colour or (0.35, 0.35, 0.4, 1.0))]
+    for joint, size, mass in zip(spec.joints, sizes, masses[1:]):
+        link = f"{joint.name}_link"
+        parts.append(_link_xml(link, f'<box size="{_vec(size)}"/>',
+                               np.array([0.5 * size[0], 0.0, 0.0]), mass,
+                               _box_inertia(mass, size), joint.colour))
+        limit = ""
+        axis = ""
+        mimic = ""
+        if joint.kind == "revolute":
+            axis = f'\n    <axis xyz="{_vec(joint.axis)}"/>'
+            limit = (f'\n    <limit lower="{joint.lower:.10g}" upper="{joint.upper:.10g}" '
+                     f'effort="{effort:.10g}" velocity="{velocity:.10g}"/>')
+            if joint.name in spec.couplings:
+                leader, multiplier = spec.couplings[joint.name]
+                mimic = f'\n    <mimic joint="{leader}" multiplier="{multiplier:.10g}" offset="0"/>'
+        parts.append(f"""  <joint name="{joint.name}" type="{joint.kind}">
+    <parent link="{joint.parent}"/><child link="{link}"/>
+    <origin xyz="{_vec(joint.origin_xyz * scale)}" rpy="{_vec(joint.origin_rpy)}"/>{axis}{limit}{mimic}
+  </joint>""")
+    parts.append("</robot>\n")
+    return "\n".join(parts)
+
+
+def chain_reach(spec: HandSpec, joint_name: str, finger_length: float) -> float:
+    """Upper bound (metres) on the distance from a joint's origin to any point of the
+    segments it moves (its own and all distal ones): a rotation by dq moves no point of
+    them by more than ``reach * |dq|``.
+    """
+    finger = spec.joint(joint_name).finger
+    chain = spec.finger_joints(finger)
+    start = [joint.name for joint in chain].index(joint_name)
+    reach, travelled = 0.0, 0.0
+    for index in range(start, len(chain)):
+        joint = chain[index]
+        if index > start:
+            travelled += float(np.linalg.norm(joint.origin_xyz))
+        corner = float(np.sqrt(joint.length ** 2 + (joint.width / 2) ** 2
+                               + (joint.thickness / 2) ** 2))
+        reach = max(reach, travelled + corner)
+    return reach * finger_length
