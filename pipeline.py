@@ -115,12 +115,9 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if client is not None:
             client.close()
-    try:
-        for path in merge_object_recordings(tasks, store, Path(args.reports) / "recordings",
-                                            params.experiment.name):
-            print(f"recording: {relative(path)}")
-    except RuntimeError as exc:
-        print(f"warning: {exc}", file=sys.stderr)
+    for path in merge_object_recordings(tasks, store, Path(args.reports) / "recordings", params.experiment.name,
+                                        log=lambda m: print(m, file=sys.stderr)):
+        print(f"recording: {relative(path)}")
     published = publish_reports(tasks, store, Path(args.reports))
     table = Path(args.reports) / "table1.txt"
     if published and table in published:

@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from machine import cpu_model
 import trimesh
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -56,16 +57,6 @@ def objects() -> dict:
     return {"sphere": ([(ball.vertices, ball.faces)], np.array([0.0, 0.0, 1.0])),
             "box": ([(box.vertices, box.faces)], np.array([0.0, 0.0, half])),
             "dumbbells": (dumbbells, np.array([0.0, 0.0, 0.12 / 1.05]))}
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def main(argv=None) -> None:

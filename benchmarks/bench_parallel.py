@@ -18,7 +18,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "benchmarks"))
-from bench_stages import machine  # noqa: E402
+from machine import describe  # noqa: E402
 
 
 def timed_run(jobs: int, samples: int, until: str, objects: str) -> float:
@@ -45,8 +45,8 @@ def main() -> None:
         writer = csv.writer(handle)
         writer.writerow(["objects", "samples", "until", "jobs1_s", "jobs2_s", "speedup", "machine"])
         writer.writerow([args.objects, args.samples, args.until, f"{serial:.2f}", f"{parallel:.2f}",
-                         f"{serial / parallel:.2f}", machine()])
-    print(f"machine: {machine()}")
+                         f"{serial / parallel:.2f}", describe()])
+    print(f"machine: {describe()}")
     print(f"--jobs 1: {serial:.1f} s, --jobs 2: {parallel:.1f} s, speed-up {serial / parallel:.2f}x")
 
 

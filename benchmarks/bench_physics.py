@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from machine import describe
 import trimesh
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -49,18 +50,6 @@ SPHERE_RADIUS, OFFSET, CLEARANCE = 0.5, 2.0, 0.2  # mean edge lengths
 RESULTS = ROOT / "benchmarks" / "results" / "bench_physics.csv"
 
 
-def machine() -> str:
-    model = platform.processor() or "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{model}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
-
-
 def load_normalised(path: Path) -> tuple[np.ndarray, np.ndarray]:
     mesh = trimesh.load(path, force="mesh", process=True)
     centre, radius = trimesh.nsphere.minimum_nsphere(mesh.vertices)
@@ -78,7 +67,7 @@ def ball_points(vertices: np.ndarray, faces: np.ndarray, scale: float) -> tuple[
 
 
 def main(names: list[str]) -> None:
-    print(f"machine: {machine()}")
+    print(f"machine: {describe()}")
     rows = []
     started = time.perf_counter()
     for name in names:

@@ -23,6 +23,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+from machine import describe, load_average
+
+
+def machine() -> str:
+    return f"{describe()}, numpy {np.__version__}"
+
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -34,25 +40,6 @@ SCALE_LARGE = 8
 TARGET_SMALL_S = 0.050   # seconds, 1,000 vertices, every scale
 TARGET_LARGE_S = 2.0     # seconds, 20,000 vertices, s = 8
 RESULTS = ROOT / "benchmarks" / "results" / "bench_scores.csv"
-
-
-def machine() -> str:
-    model = "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}"
-
-
-def load_average() -> str:
-    try:
-        return " ".join(f"{x:.2f}" for x in os.getloadavg())
-    except OSError:
-        return "n/a"
 
 
 def remeshed_bunny(target: int) -> tuple[np.ndarray, np.ndarray]:

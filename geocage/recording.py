@@ -20,6 +20,7 @@ import numpy as np
 import rerun as rr
 
 APPLICATION_ID = "geocage"
+MERGE_TIMEOUT_S = 300  # `rerun rrd route` has been seen to stall on a merge of ~300 MB
 
 
 def open_recording(path: Path, recording_id: str) -> rr.RecordingStream:
@@ -85,7 +86,12 @@ def merge_recordings(paths: list[Path], output: Path, recording_id: str) -> None
     tmp = output.with_name(f".{output.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")  # unique per writer
     cmd = [rerun_cli(), "rrd", "route", "--application-id", APPLICATION_ID,
            "--recording-id", recording_id, "-o", str(tmp), *map(str, paths)]
-    result = subprocess.run(cmd, capture_output=True, text=True)
+    try:
+        result = subprocess.run(cmd, capture_output=True, text=True, timeout=MERGE_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        tmp.unlink(missing_ok=True)
+        raise RuntimeError(f"merging {len(paths)} recordings into {output} took more than {MERGE_TIMEOUT_S} s; "
+                           "skipped (the task recordings are intact in data/derived)") from None
     if result.returncode != 0:
         tmp.unlink(missing_ok=True)
         raise RuntimeError(f"merging recordings into {output} failed: {result.stderr.strip()[-400:]}")

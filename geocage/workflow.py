@@ -340,7 +340,8 @@ def summary_lines(tasks: list[Task], report: RunReport) -> list[str]:
     return lines
 
 
-def merge_object_recordings(tasks: list[Task], store: Store, out_dir: Path, experiment: str) -> list[Path]:
+def merge_object_recordings(tasks: list[Task], store: Store, out_dir: Path, experiment: str,
+                            log=lambda message: None) -> list[Path]:
     """One ``<object>.rrd`` under ``out_dir`` holding every present task recording of that object,
     and ``aggregate.rrd`` with the run's tables and plots."""
     by_object: dict[str, list[Path]] = {}
@@ -351,7 +352,19 @@ def merge_object_recordings(tasks: list[Task], store: Store, out_dir: Path, expe
     written = []
     for obj, paths in by_object.items():
         target = out_dir / f"{obj}.rrd"
-        recording.merge_recordings(paths, target, recording_id=f"{experiment}/{obj}")
+        log(f"merging {len(paths)} recordings of {obj}")
+        # the merged file is remade only when the set of task recordings changed
+        sources = target.with_name(f".{obj}.rrd.sources")
+        listing = canonical_json([experiment] + [str(p.parent.relative_to(store.root)) for p in paths])
+        if not (target.is_file() and sources.is_file() and sources.read_text() == listing):
+            try:
+                recording.merge_recordings(paths, target, recording_id=f"{experiment}/{obj}")
+            except RuntimeError as exc:
+                log(f"warning: {exc}")
+                continue
+            tmp = sources.with_name(f"{sources.name}.{os.getpid()}.tmp")
+            tmp.write_text(listing)
+            os.replace(tmp, sources)
         written.append(target)
     return written
 

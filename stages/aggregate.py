@@ -25,6 +25,7 @@ from geocage import recording
 SOURCES = ("geocage/meshio.py",)
 LIBRARIES = ("pandas", "matplotlib")
 CAGES = ("S2", "S1")
+HAND_ORDER = ("net", "hexapus", "two_finger", "schunk_sdh", "anthropomorphic")  # the paper's column order
 RESULT_COLUMNS = ["object", "scale", "sample", "hand", "cage", "sphere_score_pi", "winding_pi",
                   "total_curvature_pi", "genus", "passed", "fell", "final_distance", "displacement",
                   "contact_steps"]
@@ -74,7 +75,9 @@ def table1(results: pd.DataFrame, objects: list[str]) -> pd.DataFrame:
     """The paper's Table I layout: one row per object and scale (objects in the given order)."""
     rows = []
     hands = results[results["hand"] != ""][["hand", "cage"]].drop_duplicates()
-    hand_columns = [(h, c) for c in CAGES for h in sorted(hands[hands["cage"] == c]["hand"])]
+    order = {h: i for i, h in enumerate(HAND_ORDER)}
+    hand_columns = [(h, c) for c in CAGES
+                    for h in sorted(hands[hands["cage"] == c]["hand"], key=lambda h: (order.get(h, 99), h))]
     for obj in objects:
         part = results[results["object"] == obj]
         for scale in sorted(part["scale"].unique()):

@@ -361,8 +361,9 @@ def run(ctx) -> dict:
         translation=timeline["object_position"], quaternion=timeline["object_quaternion"]))
     ctx.rec.send_columns(f"{base}/hand", indexes=index, columns=rr.Transform3D.columns(
         translation=timeline["hand_position"], quaternion=timeline["hand_quaternion"]))
-    for i, (part_v, part_f) in enumerate(parts):
-        recording.log_mesh(ctx.rec, f"{base}/object/part_{i:03d}", part_v * mpu, part_f, color=(170, 170, 190))
+    offsets = np.cumsum([0] + [len(v) for v, _ in parts])[:-1]  # one mesh: one chunk per task, not per part
+    recording.log_mesh(ctx.rec, f"{base}/object/parts", np.concatenate([v for v, _ in parts]) * mpu,
+                       np.concatenate([f + o for (_, f), o in zip(parts, offsets)]), color=(170, 170, 190))
     if grasp["hand"] == "net":
         centres, radii = hand_of(grasp, ctx.params)
         start = timeline["hand_position"][0]

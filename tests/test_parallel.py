@@ -9,12 +9,15 @@ from pathlib import Path
 from conftest import ROOT, run_pipeline, stage_counts, write_params
 from geocage.cache import Store
 
+SMALL = {"hands": {"S2": ["net"], "S1": ["net"]}, "verify": {"motions": 2},
+         "decompose": {"max_faces": 2000, "mcts_iterations": 40, "resolution": 1000}}
+
 
 def _artefact_bytes(store: Path) -> dict[str, bytes]:
-    """Every artefact file except meta.json (wall times) and recordings, by relative path."""
+    """Every artefact file except meta.json and timings.csv (wall times) and recordings."""
     files = {}
     for path in sorted(store.glob("*/[0-9a-f]*/*")):
-        if path.name not in ("meta.json", "recording.rrd"):
+        if path.name not in ("meta.json", "recording.rrd", "timings.csv"):
             files[path.relative_to(store).as_posix()] = path.read_bytes()
     return files
 
@@ -22,21 +25,27 @@ def _artefact_bytes(store: Path) -> dict[str, bytes]:
 def test_dask_cluster_and_process_pool_give_the_serial_results_byte_for_byte(tmp_path):
     from distributed import LocalCluster
 
-    params = write_params(tmp_path, ["cup", "bunny"], samples=2)
+    params = write_params(tmp_path, ["cup", "bunny"], samples=2, extra=SMALL)
     serial, pool, dask = tmp_path / "serial", tmp_path / "pool", tmp_path / "dask"
-    assert run_pipeline(params, serial, "--until", "remesh") == 0
+    assert run_pipeline(params, serial, reports=tmp_path / "reports-serial") == 0
     import pipeline
 
-    common = ["--params", str(params), "--reports", str(tmp_path / "reports"), "--no-progress",
-              "--until", "remesh"]
-    assert pipeline.main([*common, "--store", str(pool), "--jobs", "2"]) == 0
+    common = ["--params", str(params), "--no-progress"]
+    assert pipeline.main([*common, "--store", str(pool), "--reports", str(tmp_path / "reports-pool"),
+                          "--jobs", "2"]) == 0
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=None) as cluster:
-        assert pipeline.main([*common, "--store", str(dask), "--scheduler", cluster.scheduler_address]) == 0
+        assert pipeline.main([*common, "--store", str(dask), "--reports", str(tmp_path / "reports-dask"),
+                              "--scheduler", cluster.scheduler_address]) == 0
     expected = _artefact_bytes(serial)
-    assert len(expected) == 2 + 2 * 2 * 3  # load, and noise/reconstruct/remesh per sample
+    # files per object: load 1, decompose 2; per sample: noise, reconstruct, remesh, scores 1 each, and
+    # synthesize and verify 1 each for both cages
+    assert len([k for k in expected if not k.startswith("aggregate/")]) == 2 * (3 + 2 * (4 + 2 * 2))
     assert _artefact_bytes(pool) == expected
     assert _artefact_bytes(dask) == expected
+    results = (tmp_path / "reports-serial" / "results.csv").read_bytes()
+    assert (tmp_path / "reports-pool" / "results.csv").read_bytes() == results
+    assert (tmp_path / "reports-dask" / "results.csv").read_bytes() == results
 
 
 def test_two_pipelines_on_one_cache_compute_each_task_once(tmp_path):

@@ -18,7 +18,10 @@ from conftest import ROOT, run_pipeline, stage_counts, write_params
 from geocage import cache
 from geocage.meshio import read_ply
 
-MESH_STAGES = ["load", "noise", "reconstruct", "remesh"]
+# in the order a serial run starts them
+ALL_STAGES = ["load", "decompose", "noise", "reconstruct", "remesh", "scores", "synthesize", "verify", "aggregate"]
+SMALL = {"hands": {"S2": ["net"], "S1": ["net"]}, "verify": {"motions": 1},
+         "decompose": {"max_faces": 2000, "mcts_iterations": 40, "resolution": 1000}}
 
 
 def _load_summary(store: Path) -> dict:
@@ -113,19 +116,20 @@ def test_check_cache_reports_edited_files(tmp_path, capsys):
 
 def _files(store: Path) -> dict[str, bytes]:
     return {p.relative_to(store).as_posix(): p.read_bytes()
-            for p in sorted(store.glob("*/[0-9a-f]*/*")) if p.name not in ("meta.json", "recording.rrd")}
+            for p in sorted(store.glob("*/[0-9a-f]*/*"))
+            if p.name not in ("meta.json", "recording.rrd", "timings.csv")}
 
 
 def test_sigkill_in_every_stage_then_rerun_gives_the_uninterrupted_results(tmp_path):
-    params = write_params(tmp_path, ["cup"])
+    params = write_params(tmp_path, ["cup"], extra=SMALL)
     reference = tmp_path / "reference"
-    assert run_pipeline(params, reference, "--until", "remesh") == 0
+    assert run_pipeline(params, reference, reports=tmp_path / "reports-reference") == 0
     expected = _files(reference)
     store = tmp_path / "killed"
     cmd = [sys.executable, str(ROOT / "pipeline.py"), "--params", str(params), "--store", str(store),
-           "--reports", str(tmp_path / "reports"), "--jobs", "1", "--no-progress", "--until", "remesh"]
+           "--reports", str(tmp_path / "reports"), "--jobs", "1", "--no-progress"]
     rng = np.random.default_rng(0)
-    for stage in MESH_STAGES:
+    for stage in ALL_STAGES:
         env = dict(os.environ, GEOCAGE_TEST_DELAY=f"{stage}=30")
         proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         deadline = time.time() + 120
@@ -138,4 +142,6 @@ def test_sigkill_in_every_stage_then_rerun_gives_the_uninterrupted_results(tmp_p
     result = subprocess.run(cmd, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     assert _files(store) == expected
-    assert stage_counts(result.stdout)["remesh"] == (1, 0)
+    assert stage_counts(result.stdout)["aggregate"] == (1, 0)
+    assert (tmp_path / "reports" / "results.csv").read_bytes() == \
+        (tmp_path / "reports-reference" / "results.csv").read_bytes()
