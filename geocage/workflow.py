@@ -256,6 +256,9 @@ def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None 
     forced = {t.key for t in todo if force_stages is not None and (not force_stages or t.stage in force_stages)}
     waiting = {t.key: t for t in todo}
     failed_keys: set[str] = set()
+    # artefacts known whole: verified by plan() or committed in this run; only other
+    # inputs (those of --only, outside the selection) need checking before a task starts
+    whole = {t.key for t in tasks if t.key not in todo_keys}
     running: dict[cf.Future, Task] = {}
     own_executor = executor is None
     if executor is None:
@@ -276,7 +279,8 @@ def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None 
                     report.blocked.append((task.name, "an input task failed"))
                     bar.update(1)
                 elif ready(task):
-                    missing = [d.name for d in task.inputs.values() if store.check(d.stage, d.key) is not None]
+                    missing = [d.name for d in task.inputs.values()
+                               if d.key not in whole and store.check(d.stage, d.key) is not None]
                     del waiting[key]
                     if missing:
                         failed_keys.add(key)
@@ -298,6 +302,7 @@ def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None 
                     report.failed.append((task.name, result["error"]))
                     log(f"error: {task.name}: {result['error']}")
                     continue
+                whole.add(task.key)
                 report.count(report.computed if result["status"] == "computed" else report.cached, task.stage)
                 for message in result.get("warnings", []):
                     report.warnings.append((task.name, message))
