@@ -10,21 +10,15 @@ PYTEST_ARGS ?=
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
-	@# open3d loads the system library libusb-1.0 at import time.
-	@if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then \
-	  if [ "$$(id -u)" = "0" ] && command -v apt-get >/dev/null 2>&1; then \
-	    echo "installing libusb-1.0-0 (needed by open3d)"; \
-	    (apt-get install -y -qq libusb-1.0-0 >/dev/null 2>&1 || \
-	     (apt-get update -qq && apt-get install -y -qq libusb-1.0-0 >/dev/null)) || exit 1; \
-	  else \
-	    echo "open3d needs the system library libusb-1.0: install it (Debian/Ubuntu: sudo apt-get install libusb-1.0-0) and run make again." >&2; \
-	    exit 1; \
-	  fi; \
-	fi
+$(STAMP): pyproject.toml geocage/sysdeps.py
+	@# open3d and pymeshlab load system libraries at import time (libusb, EGL, GL, OpenGL, ...):
+	@# installed with apt-get when missing and root, else one sentence says what to install.
+	$(PYTHON) geocage/sysdeps.py system --install
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[test]"
+	@# every compiled dependency imports, and pymeshlab has the filters the stages call
+	$(BIN)/python -m geocage.sysdeps imports
 	@$(BIN)/rerun analytics disable >/dev/null 2>&1 || true
 	touch $(STAMP)
 

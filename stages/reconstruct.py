@@ -60,10 +60,12 @@ def screened_poisson(points: np.ndarray, normals: np.ndarray, depth: int = 8, po
     """MeshLab's screened Poisson surface, (v, 3) float64 and (f, 3) int64."""
     import pymeshlab
 
+    from geocage.sysdeps import meshlab_filter
+
     meshset = pymeshlab.MeshSet()
     meshset.add_mesh(pymeshlab.Mesh(vertex_matrix=np.asarray(points, dtype=np.float64),
                                     v_normals_matrix=np.asarray(normals, dtype=np.float64)))
-    meshset.generate_surface_reconstruction_screened_poisson(
+    meshlab_filter(meshset, "generate_surface_reconstruction_screened_poisson")(
         depth=depth, pointweight=point_weight, samplespernode=samples_per_node, preclean=False, threads=1)
     mesh = meshset.current_mesh()
     return np.asarray(mesh.vertex_matrix(), dtype=np.float64), np.asarray(mesh.face_matrix(), dtype=np.int64)
@@ -86,11 +88,13 @@ def repair_manifold(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray
     """MeshLab's non-manifold edge and vertex repairs, then hole closing."""
     import pymeshlab
 
+    from geocage.sysdeps import meshlab_filter
+
     meshset = pymeshlab.MeshSet()
     meshset.add_mesh(pymeshlab.Mesh(vertex_matrix=vertices, face_matrix=faces))
-    meshset.meshing_repair_non_manifold_edges()
-    meshset.meshing_repair_non_manifold_vertices()
-    meshset.meshing_close_holes()
+    meshlab_filter(meshset, "meshing_repair_non_manifold_edges")()
+    meshlab_filter(meshset, "meshing_repair_non_manifold_vertices")()
+    meshlab_filter(meshset, "meshing_close_holes")()
     mesh = meshset.current_mesh()
     return np.asarray(mesh.vertex_matrix(), dtype=np.float64), np.asarray(mesh.face_matrix(), dtype=np.int64)
 

@@ -34,9 +34,11 @@ def decimate(vertices: np.ndarray, faces: np.ndarray, target_faces: int) -> tupl
     """Quadric edge collapse to about ``target_faces`` faces, keeping the topology."""
     import pymeshlab
 
+    from geocage.sysdeps import meshlab_filter
+
     meshset = pymeshlab.MeshSet()
     meshset.add_mesh(pymeshlab.Mesh(vertex_matrix=vertices, face_matrix=faces))
-    meshset.meshing_decimation_quadric_edge_collapse(
+    meshlab_filter(meshset, "meshing_decimation_quadric_edge_collapse")(
         targetfacenum=int(target_faces), preservetopology=True, preservenormal=True, qualitythr=0.5,
         optimalplacement=True, autoclean=True)
     mesh = meshset.current_mesh()
