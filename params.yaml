@@ -52,6 +52,9 @@ remesh:
 scores:
   geodesic: hops          # hops (the paper: edge count x mean edge length) | edges | heat
   winding: endpoints      # endpoints (the paper: 2 pi - angle between path ends) | swept
+  hop_distance: vertices  # vertices (the paper: a path of k edges has k + 1 vertices) | edges (one ring more)
+  ranking: holdable       # holdable (rings that hold, ties with meaning, reachable S2) | paper (ties by index)
+  min_ring_edges: 4.0     # holdable: a non-separating ring counts as closed if this many mean edges round
   top: 5                  # best balls kept and drawn, as in the paper's Fig. 7
 
 decompose:                # CoACD on the normalised original, once per object (parts scaled per scale)
@@ -83,10 +86,13 @@ synthesize:               # the net of points; lengths in mean edge lengths of t
   net_clearance: 0.2      # ... then move back until this gap to the object remains
   net_path_band: 1.0      # S1 net: ball vertices within this distance of the path P_r(p)
   hand:                   # articulated hands (data/hands/*.yaml): placement and autoclose
-    approach_distance: 0.5    # start this far (object units) from p along the normal ...
-    palm_clearance: 0.05      # ... and approach until the hand is this close (object units)
+    placement: ball           # ball: approach line through the ball's centre Z (S1: in the ring's plane) | point: through p
+    approach: palm            # palm: the palm moves to its clearance, blocking fingers open (the paper) | any_link
+    autoclose: wrap           # wrap: joints stop on their own link, distal joints yield then wrap | staged
+    approach_distance: 0.5    # extra start gap (object units) ...
+    palm_clearance: 0.05      # ... and approach until the palm is this close (object units)
     approach_tolerance: 0.1
-    max_approach_iterations: 50
+    max_approach_iterations: 400
     close_threshold: 0.01     # a segment touches within this fraction of F_l
     joint_step: 0.05          # rad, largest autoclose step
     max_close_iterations: 4000
@@ -106,6 +112,7 @@ verify:                   # PyBullet, DIRECT mode
   floor_depth: 2.0        # the floor, this far below the hand, m
   settle_steps: 0
   hand_mass_ratio: 10.0   # net mass / object mass
+  finger_motors: spec     # spec: a hand's own mass and joint torques (data/hands) | legacy: 10x object mass, huge torques
   max_force_factor: 1000.0
   solver_iterations: 50
   contact_breaking_threshold: 0.02  # object units

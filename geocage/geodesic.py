@@ -409,3 +409,67 @@ def heat_distances(vertices: np.ndarray, faces: np.ndarray) -> Callable[[np.ndar
         return out
 
     return distances
+
+
+# ----------------------------------------------------------------------------- ball moments
+
+_BYTE_BITS = np.unpackbits(np.arange(256, dtype=np.uint8)[:, None], axis=1, bitorder="little").astype(np.float64)
+# Region rows per membership product: small enough for the (rows x centres) float block to
+# stay in cache and for OpenBLAS to stay single-threaded (it threads above m * n * k =
+# 2**18, and threads thrash when the pipeline's other processes hold the cores).
+_GEMM_SIZE = 2**18
+
+
+def ball_moments(balls: BallSets, vertices: np.ndarray, curvature: np.ndarray):
+    """Size, S_r, centre of mass and covariance of every ball.
+
+    Returns sizes (n,) int64, sphere_score (n,), centres (n, 3), covariances (n, 3, 3).
+    Per cluster, (features x region) @ (region x centres) membership products, the 0/1
+    membership expanded from the packed words by a byte lookup, a cache-sized block of
+    rows at a time.
+    """
+    n = len(vertices)
+    width = balls.n_words * WORD_BITS
+    sums = np.zeros((n, 11))
+    for cluster in range(balls.n_clusters):
+        part = balls.region(cluster)
+        region = balls.vertex[part]
+        centres = balls.sources[cluster]
+        valid = centres >= 0
+        shift = vertices[region].mean(axis=0)
+        y = vertices[region] - shift
+        features = np.column_stack([np.ones(len(region)), curvature[region], y,
+                                    y[:, 0] * y[:, 0], y[:, 0] * y[:, 1], y[:, 0] * y[:, 2],
+                                    y[:, 1] * y[:, 1], y[:, 1] * y[:, 2], y[:, 2] * y[:, 2]])
+        packed = balls.words[part].view(np.uint8).reshape(len(region), -1)
+        block = np.zeros((11, width))
+        rows = max(8, _GEMM_SIZE // (11 * width))
+        for row in range(0, len(region), rows):
+            member = np.take(_BYTE_BITS, packed[row:row + rows], axis=0).reshape(-1, width)
+            block += features[row:row + rows].T @ member
+        block = block[:, valid].T
+        count = block[:, :1]
+        mean = block[:, 2:5] / count
+        sums[centres[valid], 0:2] = block[:, 0:2]
+        sums[centres[valid], 2:5] = mean + shift
+        sums[centres[valid], 5:] = block[:, 5:] / count - _outer6(mean)
+    sizes = np.rint(sums[:, 0]).astype(np.int64)
+    centres = sums[:, 2:5].copy()
+    xx, xy, xz, yy, yz, zz = sums[:, 5:].T
+    covariances = np.stack([np.stack([xx, xy, xz], -1), np.stack([xy, yy, yz], -1),
+                            np.stack([xz, yz, zz], -1)], axis=1)
+    return sizes, sums[:, 1].copy(), centres, covariances
+
+
+def _outer6(mean: np.ndarray) -> np.ndarray:
+    x, y, z = mean.T
+    return np.stack([x * x, x * y, x * z, y * y, y * z, z * z], axis=1)
+
+
+def principal_axes(covariances: np.ndarray) -> np.ndarray:
+    """Unit eigenvector of the largest eigenvalue, largest-magnitude coordinate positive; (n, 3)."""
+    _, vectors = np.linalg.eigh(covariances)
+    axes = vectors[:, :, 2]
+    pivot = np.argmax(np.abs(axes), axis=1)
+    sign = np.sign(axes[np.arange(len(axes)), pivot])
+    return axes * np.where(sign == 0, 1.0, sign)[:, None]

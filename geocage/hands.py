@@ -24,7 +24,11 @@ Units and frames
   or by ``radius`` / ``azimuth_deg`` / ``height`` (x = r cos a, y = r sin a,
   z = height), with URDF fixed-axis ``rpy_deg``.
 
-Other file keys: ``cages`` (which of S2 / S1 the hand is used for), ``couplings``
+Other file keys: ``mass_kg`` (the whole hand, kg) and ``joint_torque_nm`` (each joint
+motor's torque limit by segment name, N m, with a ``default``: what holds the closed
+angles in the caging test; a real hand's datasheet values, a stated choice for the
+others), ``approach`` (``palm`` or ``any_link``, overriding ``synthesize.hand.approach``
+for this hand), ``cages`` (which of S2 / S1 the hand is used for), ``couplings``
 (a follower joint driven by a leader joint: ``follower = multiplier x leader``;
 PyBullet ignores URDF ``<mimic>``, so the code applies it), ``preshapes`` (joint
 angles per cage before closing; joints not named are 0), ``extends`` +
@@ -149,6 +153,12 @@ class HandFile(_Strict):
     description: str = ""
     sources: list[str] = []
     cages: list[Literal["S2", "S1"]] = Field(min_length=1)
+    mass_kg: float = Field(gt=0)  # the whole hand, spread over its links by volume
+    # motor torque limit (N m) of each joint, by segment name ("default" for the rest): what
+    # holds the closed angles in the caging test
+    joint_torque_nm: dict[str, float] = Field(min_length=1)
+    # how this hand approaches, overriding synthesize.hand.approach (geocage/closing.py)
+    approach: Optional[Literal["palm", "any_link"]] = None
     palm: PalmFile
     finger_colour: Optional[Colour] = None
     finger_models: dict[str, list[SegmentFile]]
@@ -178,6 +188,7 @@ class JointSpec:
     width: float
     thickness: float
     colour: tuple
+    max_torque: float = 0.0  # N m, the motor's limit (revolute joints)
 
 
 @dataclass(frozen=True)
@@ -194,6 +205,8 @@ class HandSpec:
     joints: tuple  # JointSpec, URDF order (a finger's segments root to tip)
     couplings: dict  # follower -> (leader, multiplier)
     preshapes: dict  # cage -> {revolute joint name: angle (rad)}, followers included
+    mass: float = 1.0  # kg, the whole hand
+    approach: Optional[str] = None  # overrides synthesize.hand.approach
 
     def joint(self, name: str) -> JointSpec:
         for joint in self.joints:
@@ -343,6 +356,10 @@ def load_hand(name: str, *, folder: Path | str | None = None) -> HandSpec:
                 rpy = np.zeros(3)
             revolute = segment.joint == "revolute"
             axis = np.asarray(segment.axis, dtype=np.float64)
+            torque = hand.joint_torque_nm.get(segment.name, hand.joint_torque_nm.get("default"))
+            if revolute and (torque is None or not torque > 0):
+                _fail(path, "joint_torque_nm", f"needs a torque > 0 for segment {segment.name!r} "
+                                               f"(or a 'default'), got {torque!r}")
             joint = JointSpec(
                 name=f"{finger.name}_{segment.name}", finger=finger.name, parent=parent,
                 origin_xyz=np.asarray(xyz, dtype=np.float64), origin_rpy=rpy,
@@ -351,7 +368,8 @@ def load_hand(name: str, *, folder: Path | str | None = None) -> HandSpec:
                 upper=float(np.radians(segment.limits_deg[1])) if revolute else 0.0,
                 closes=bool(revolute and (segment.closes is None or segment.closes)),
                 length=segment.length, width=segment.width, thickness=segment.thickness,
-                colour=tuple(segment.colour or default_colour))
+                colour=tuple(segment.colour or default_colour),
+                max_torque=float(torque) if revolute else 0.0)
             joints.append(joint)
             parent = f"{joint.name}_link"
             previous = segment
@@ -381,7 +399,7 @@ def load_hand(name: str, *, folder: Path | str | None = None) -> HandSpec:
     spec = HandSpec(name=hand.name, path=path, description=hand.description.strip(),
                     sources=tuple(hand.sources), cages=tuple(hand.cages), palm=hand.palm,
                     fingers=tuple(fingers), joints=tuple(joints), couplings=couplings,
-                    preshapes={})
+                    preshapes={}, mass=float(hand.mass_kg), approach=hand.approach)
     preshapes = {}
     for cage, angles in hand.preshapes.items():
         for joint_name, degrees in angles.items():

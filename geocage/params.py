@@ -112,6 +112,14 @@ class ScoresParams(_Section):
     winding: Literal["endpoints", "swept"] = Field(
         "endpoints", description="W = 2 pi - angle between the path's end points (the paper), or the "
         "swept polar angle of the path, capped at 2 pi")
+    hop_distance: Literal["vertices", "edges"] = Field(
+        "vertices", description="hops: a path of k edges counts k + 1 vertices, p included (the paper's words), "
+        "or k edges (one ring more)")
+    ranking: Literal["holdable", "paper"] = Field(
+        "holdable", description="holdable: closed rings must wind round Z or be real handles, ties by slip margin "
+        "(S1) and by S at r/2 (S2), no S2 ball bending toward the hand; paper: by score, ties by vertex index")
+    min_ring_edges: float = Field(4.0, ge=0, description="holdable: a non-separating ring counts as a full winding "
+                                  "only if at least this many mean edge lengths round")
     top: int = Field(5, ge=1, description="how many best balls to keep and draw (the paper's Fig. 7 shows 5)")
 
 
@@ -149,13 +157,22 @@ class HandsParams(_Section):
 
 
 class HandOptions(_Section):
-    approach_distance: float = Field(0.5, gt=0, description="start: gap between p and the hand's nearest point, "
-                                     "object units")
-    palm_clearance: float = Field(0.05, gt=0, description="the approach stops when the hand is this close, "
-                                  "object units")
+    placement: Literal["ball", "point"] = Field(
+        "ball", description="ball: the approach line through the ball's centre Z (S1: in the ring's plane); "
+        "point: through the grasp point p (this project before)")
+    approach: Literal["palm", "any_link"] = Field(
+        "palm", description="palm: the palm moves to its clearance, blocking fingers open up to their limits "
+        "(the paper); any_link: stop when any link is that close (this project before)")
+    autoclose: Literal["wrap", "staged"] = Field(
+        "wrap", description="wrap: each joint stops on its own link's contact, distal joints yield and then wrap; "
+        "staged: proximal stage first, a distal touch stops it (this project before)")
+    approach_distance: float = Field(0.5, gt=0, description="extra start gap to the object, object units")
+    palm_clearance: float = Field(0.05, gt=0, description="the approach stops when the palm (or, any_link, "
+                                  "any link) is this close, object units")
     approach_tolerance: float = Field(0.1, gt=0, le=1, description="approach stops within this fraction of "
                                       "palm_clearance")
-    max_approach_iterations: int = Field(50, ge=1, description="cap on approach steps")
+    max_approach_iterations: int = Field(400, ge=1, description="cap on approach steps (moves and finger "
+                                         "openings) per roll angle")
     close_threshold: float = Field(0.01, gt=0, description="a segment 'touches' within this fraction of F_l")
     joint_step: float = Field(0.05, gt=0, description="largest autoclose joint step, rad")
     max_close_iterations: int = Field(4000, ge=1, description="cap on autoclose steps")
@@ -185,8 +202,13 @@ class VerifyParams(_Section):
     distance_threshold: float = Field(0.015, ge=0, description="pass: object within this distance of the hand, m")
     floor_depth: float = Field(2.0, gt=0, description="floor this far below the hand's reference point, m")
     settle_steps: int = Field(0, ge=0, description="steps with the hand still before the motions")
-    hand_mass_ratio: float = Field(10.0, gt=0, description="net mass as a multiple of the object's")
-    max_force_factor: float = Field(1000.0, gt=0, description="hand constraint force limit / weight of hand + object")
+    hand_mass_ratio: float = Field(10.0, gt=0, description="net mass (and, finger_motors: legacy, an articulated "
+                                   "hand's) as a multiple of the object's")
+    finger_motors: Literal["spec", "legacy"] = Field(
+        "spec", description="spec: an articulated hand's own mass and joint torques (data/hands); legacy: mass "
+        "hand_mass_ratio x object, torque 10 x (hand + object) weight x F_l (this project before)")
+    max_force_factor: float = Field(1000.0, gt=0, description="force limit of the constraint that holds the hand's "
+                                    "base, / weight of hand + object (every hand)")
     solver_iterations: int = Field(50, ge=1, description="PyBullet solver iterations per step")
     contact_breaking_threshold: float = Field(0.02, gt=0, description="Bullet contact breaking threshold, object units")
     inset_margin: bool = Field(True, description="inset hulls by PyBullet's 1 mm margin so the object keeps its size")

@@ -3,7 +3,8 @@
 Outputs (copied to ``reports/`` after a run):
 
 * ``results.csv``: one row per object, scale, sample, hand and cage type, with the best
-  sphere score and winding angle of that sample and scale (multiples of pi), whether the
+  sphere score and winding angle of that sample and scale (multiples of pi; beside them the
+  largest paper-literal winding angle, ``winding_paper_pi``), whether the
   grasp passed, and the verifier's distances. Rows without a hand (only scores) have
   empty hand columns. Deterministic: no wall times (those go to ``timings.csv``).
 * ``table1.csv`` / ``table1.tex``: the paper's layout: per object and scale the best
@@ -27,7 +28,8 @@ LIBRARIES = ("pandas", "matplotlib")
 CAGES = ("S2", "S1")
 HAND_ORDER = ("net", "hexapus", "two_finger", "schunk_sdh", "anthropomorphic")  # the paper's column order
 RESULT_COLUMNS = ["object", "scale", "sample", "hand", "cage", "sphere_score_pi", "winding_pi",
-                  "total_curvature_pi", "genus", "passed", "fell", "final_distance", "displacement",
+                  "winding_paper_pi", "total_curvature_pi", "sphere_vertex", "circle_vertex", "genus", "passed",
+                  "fell", "final_distance", "displacement",
                   "contact_steps"]
 
 
@@ -58,7 +60,9 @@ def results_table(scores: list[dict], verifies: list[dict]) -> pd.DataFrame:
         rows.append({"object": v["object"], "scale": float(v["scale"]), "sample": int(v["sample"]),
                      "hand": v["hand"], "cage": v["cage"],
                      "sphere_score_pi": s.get("best_sphere_score_pi"), "winding_pi": s.get("best_winding_pi"),
-                     "total_curvature_pi": s.get("total_curvature_pi"), "genus": s.get("genus"),
+                     "winding_paper_pi": s.get("best_winding_paper_pi"),
+                     "total_curvature_pi": s.get("total_curvature_pi"), "sphere_vertex": s.get("best_sphere_vertex"),
+                     "circle_vertex": s.get("best_circle_vertex"), "genus": s.get("genus"),
                      "passed": bool(v["passed"]), "fell": bool(v.get("fell", False)),
                      "final_distance": v.get("final_distance"), "displacement": v.get("displacement"),
                      "contact_steps": v.get("contact_steps")})
@@ -66,7 +70,9 @@ def results_table(scores: list[dict], verifies: list[dict]) -> pd.DataFrame:
         if key not in covered:
             rows.append({"object": key[0], "scale": key[2], "sample": int(key[1]), "hand": "", "cage": "",
                          "sphere_score_pi": s.get("best_sphere_score_pi"), "winding_pi": s.get("best_winding_pi"),
-                         "total_curvature_pi": s.get("total_curvature_pi"), "genus": s.get("genus")})
+                         "winding_paper_pi": s.get("best_winding_paper_pi"),
+                         "total_curvature_pi": s.get("total_curvature_pi"), "sphere_vertex": s.get("best_sphere_vertex"),
+                         "circle_vertex": s.get("best_circle_vertex"), "genus": s.get("genus")})
     table = pd.DataFrame(rows, columns=RESULT_COLUMNS)
     return table.sort_values(["object", "scale", "sample", "cage", "hand"], kind="stable").reset_index(drop=True)
 
@@ -84,7 +90,8 @@ def table1(results: pd.DataFrame, objects: list[str]) -> pd.DataFrame:
             cell = part[part["scale"] == scale]
             per_sample = cell.drop_duplicates("sample")
             row = {"object": obj, "scale": scale, "samples": int(per_sample["sample"].nunique())}
-            for name, column in (("sphere_score_pi", "sphere_score_pi"), ("winding_pi", "winding_pi")):
+            for name, column in (("sphere_score_pi", "sphere_score_pi"), ("winding_pi", "winding_pi"),
+                                 ("winding_paper_pi", "winding_paper_pi")):
                 values = per_sample[column].astype(float)
                 row[f"{name}_mean"] = float(values.mean())
                 row[f"{name}_std"] = float(values.std(ddof=0)) if len(values) > 1 else 0.0
@@ -169,7 +176,7 @@ def comparison_markdown(table: pd.DataFrame, paper: pd.DataFrame) -> str:
     """This project's Table I next to the paper's, cell by cell, as a markdown table."""
     merged = table.merge(paper, on=["object", "scale"], how="left", suffixes=("", "_paper"))
     hands = [c for c in _hand_columns(table, "S2") + _hand_columns(table, "S1") if c in paper.columns]
-    header = ["object", "scale", "S/π ours", "S/π paper", "W/π ours", "W/π paper"]
+    header = ["object", "scale", "S/π ours", "S/π paper", "W/π ours", "W/π ours, paper-literal", "W/π paper"]
     for column in hands:
         header += [f"{column} ours", f"{column} paper"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
@@ -177,7 +184,9 @@ def comparison_markdown(table: pd.DataFrame, paper: pd.DataFrame) -> str:
         cells = [str(row["object"]), f"{row['scale']:g}",
                  f"{row['sphere_score_pi_mean']:.2f} ± {row['sphere_score_pi_std']:.2f}",
                  _paper_cell(row, "sphere_score_pi"),
-                 f"{row['winding_pi_mean']:.2f} ± {row['winding_pi_std']:.2f}", _paper_cell(row, "winding_pi")]
+                 f"{row['winding_pi_mean']:.2f} ± {row['winding_pi_std']:.2f}",
+                 f"{row['winding_paper_pi_mean']:.2f} ± {row['winding_paper_pi_std']:.2f}",
+                 _paper_cell(row, "winding_pi")]
         for column in hands:
             cells += [_plain_percent(row[column]), _plain_percent(row[f"{column}_paper"])]
         lines.append("| " + " | ".join(cells) + " |")

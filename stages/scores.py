@@ -15,14 +15,20 @@ K(v), discrete total Gauss curvature (angle defect).  ``2 pi - sum of the face a
 v`` for an interior vertex; ``pi - sum`` for a vertex on a boundary edge (an edge of exactly
 one face; an edge of three or more faces is not one), the geodesic-curvature convention
 under which sum_v K(v) = 2 pi chi holds for surfaces with boundary too; 0 for a vertex in
-no face. Angles are atan2(|a x b|, a . b), so
-a zero-length edge gives angle 0, never NaN.
+no face. Angles are atan2(|a x b|, a . b), so a zero-length edge gives angle 0, never NaN.
 
-G_r(p), the geodesic ball.  Vertex set ``{q : dist(p, q) <= r (1 + 1e-12)}`` with ``dist`` one of
-``hops`` (shortest edge path's edge count times the mean edge length, the paper's
-choice), ``edges`` (shortest edge-path length) or ``heat`` (heat-method geodesic distance,
-potpourri3d, per connected component; a non-finite solver value counts as unreachable). Its submesh is the set of faces whose three vertices are in the ball. A ball
-never leaves the connected component of p; a vertex in no face is alone in its ball.
+G_r(p), the geodesic ball.  Vertex set ``{q : dist(p, q) <= r (1 + 1e-12)}``, always
+containing p, with ``dist`` one of
+``hops`` (the paper: "the number of vertices in the shortest edge-path between them",
+scaled by the mean edge length ē). ``hop_distance`` says how a path is counted:
+``vertices`` (the paper's words): a path of k edges has k + 1 vertices, p itself
+included, so q is in the ball when (k + 1) ē <= r, i.e. k <= floor(r / ē) - 1 (p is in
+its own ball even when r < 2 ē); ``edges`` (this project before): k ē <= r, one ring
+more;
+``edges`` (shortest edge-path length) or ``heat`` (heat-method geodesic distance,
+potpourri3d, per connected component; a non-finite solver value counts as unreachable).
+Its submesh is the set of faces whose three vertices are in the ball. A ball never
+leaves the connected component of p; a vertex in no face is alone in its ball.
 
 S_r(p) = sum of K(v) over the vertices of G_r(p).
 
@@ -34,45 +40,19 @@ Concave centre.  p is concave when ``(x_p - mean of its 1-ring neighbours) . n_p
 -1e-9 * mean edge length``, n_p being the area-weighted vertex normal, outward: face order
 gives the normal, and for a closed component with negative signed volume it is flipped.
 Flat and saddle-flat centres (the umbrella vector in the tangent plane) are not concave.
-Concave centres are left out of :meth:`ScoreResult.best_sphere`.
 
-P_r(p), the winding path.  Let ``d(v) = (x_v - Z) . A`` and call v positive when d(v) >= 0.
-A *crossing face* is a submesh face whose vertices are not all on one side. It meets the
-plane Pi (through Z, normal A) in one segment, a *link*, from the crossing point on its
-edge that goes positive -> negative in the face's vertex order to the crossing point on
-its edge that goes negative -> positive; edge (u, w) crosses at x_u + t (x_w - x_u),
-t = d(u) / (d(u) - d(w)). The link of the face across a link's second edge follows it, so
-links chain into the pieces of the polygon Pi ∩ G_r(p), open paths or closed loops; a
-chain ends where the next face is not in the submesh, and at boundary, non-manifold and
-inconsistently oriented edges.
-P_r(p) is the chain through a *seed* face: from q = p, while no crossing face has q as a
-vertex, step to q's ball neighbour of smallest |d| (lowest index on a tie) if its |d| is
-smaller than |d(q)|; the seed is the lowest-index crossing face at the vertex reached or,
-if the descent stalls at a local minimum of |d| (seen only with balls covering most of a
-mesh), the crossing face whose centroid is nearest to x_p. The chain is followed from the
-seed forward and backward until it ends or comes back to the seed (a closed loop).
-As an edge path (:meth:`ScoreResult.path`) P_r(p) is, for each crossing edge in chain
-order, its end nearer to Pi (smaller |d|, lower index on a tie), repeats dropped;
-consecutive vertices are joined by a mesh edge, and a closed path ends where it began.
+P_r(p) and W_r(p), the winding path and angles (``endpoints``, ``swept`` and the
+paper-literal ``paper``): geocage/winding.py.
 
-W_r(p), the winding angle.  ``endpoints`` (the paper's formula): 2 pi if P_r(p) is a closed
-loop, else ``2 pi - Angle_Z(a, b)``, a and b the first and last crossing points of the path
-projected on Pi and Angle their unsigned angle at Z in [0, pi]; W is in [pi, 2 pi].
-``swept`` (the quantity the paper approximates): |sum over the links of the signed angle
-each subtends at Z about A|, capped at 2 pi, i.e. the unwrapped polar-angle sweep of the
-projected path; in [0, 2 pi], 2 pi for a loop around the axis, 0 for one that is not.
-It is ill-defined when the path runs through Z, as on an exactly flat ball, where Z lies
-on the surface: the polar angle jumps there; the endpoint formula gives pi as it should.
-A ball with no link (a single vertex, or no face crossing Pi) gets W = pi (endpoints)
-and 0 (swept).
-
-Ranking.  best_sphere: vertices by S descending among non-concave centres; best_circle:
-all vertices by W descending. Scores are compared rounded to multiples of SCORE_TIE_TOL
-(1e-9), so rounding noise does not break ties; tied vertices come in increasing index order.
+Ranking (``ranking``): ``paper`` (S by S among non-concave centres, S^1 by W, ties to the
+lower index) or ``holdable`` (closed rings count only when they wind round Z or are real
+handles, ties by slip margin; S^2 also without balls that bend toward the hand, ties by
+S at r / 2): geocage/ranking.py.
 
 Speed: the balls are bit-packed (geocage/geodesic.py); the moments are one membership
 product per cluster of centres; seeds and chains are walked for all centres at once, one
-face per numpy step. Nothing loops over vertices in Python.
+face per numpy step. Nothing loops over vertices in Python; holdable tie-breaks are
+computed only for the candidates that can win.
 """
 
 from __future__ import annotations
@@ -83,25 +63,30 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
+from geocage import ranking as rankings
 from geocage.geodesic import (
-    DIST_RTOL, WORD_BITS, BallSets, distance_balls, edge_distances, heat_distances, hop_balls,
-    mesh_graph,
+    DIST_RTOL, ball_moments, distance_balls, edge_distances, heat_distances, hop_balls, mesh_graph,
+    principal_axes,
 )
+from geocage.winding import face_twins, plane_frames, winding_paths
 
 # The stage's cache key covers these besides this file (geocage/cache.py).
-SOURCES = ("geocage/geodesic.py", "geocage/meshio.py", "geocage/recording.py")
+SOURCES = ("geocage/geodesic.py", "geocage/winding.py", "geocage/ranking.py", "geocage/meshio.py",
+           "geocage/recording.py")
 LIBRARIES = ("numpy", "scipy", "potpourri3d")
 
 GEODESICS = ("hops", "edges", "heat")
 WINDINGS = ("endpoints", "swept")
+HOP_DISTANCES = ("vertices", "edges")
 CONCAVE_TOL = 1e-9     # concavity threshold on the umbrella . normal, times the mean edge length
-SCORE_TIE_TOL = 1e-9   # scores this close are tied in the rankings (then ordered by index)
+SCORE_TIE_TOL = rankings.TIE_TOL   # scores this close are tied in the rankings
 TWO_PI = 2.0 * np.pi
 
 
 # ----------------------------------------------------------------------------- inputs
 
-def check_inputs(vertices, faces, radius, geodesic, winding) -> tuple[np.ndarray, np.ndarray, float]:
+def check_inputs(vertices, faces, radius, geodesic, winding, hop_distance="vertices", ranking="holdable",
+                 min_ring_edges=4.0) -> tuple[np.ndarray, np.ndarray, float]:
     """Validate the arguments of :func:`score_mesh`; returns float64 vertices, int64 faces, radius."""
     v = np.asarray(vertices)
     if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
@@ -130,6 +115,13 @@ def check_inputs(vertices, faces, radius, geodesic, winding) -> tuple[np.ndarray
         raise ValueError(f"geodesic must be one of {GEODESICS}, got {geodesic!r}")
     if winding not in WINDINGS:
         raise ValueError(f"winding must be one of {WINDINGS}, got {winding!r}")
+    if hop_distance not in HOP_DISTANCES:
+        raise ValueError(f"hop_distance must be one of {HOP_DISTANCES}, got {hop_distance!r}")
+    if ranking not in rankings.RANKINGS:
+        raise ValueError(f"ranking must be one of {rankings.RANKINGS}, got {ranking!r}")
+    if isinstance(min_ring_edges, (bool, np.bool_)) or not isinstance(min_ring_edges, Real) \
+            or not min_ring_edges >= 0:
+        raise ValueError(f"min_ring_edges must be a real number >= 0, got {min_ring_edges!r}")
     return v, f, float(radius)
 
 
@@ -184,10 +176,19 @@ def gauss_curvature(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray
     return np.where(in_face, full_angle - angle_sum, 0.0), boundary
 
 
-def outward_normals(vertices: np.ndarray, faces: np.ndarray, boundary: np.ndarray) -> np.ndarray:
+def face_components(faces: np.ndarray, n: int) -> tuple[int, np.ndarray]:
+    """Connected components of the vertices through faces: count and (n,) labels."""
+    rows = np.concatenate([faces[:, 0], faces[:, 0]])
+    cols = np.concatenate([faces[:, 1], faces[:, 2]])
+    return connected_components(csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n)), directed=False)
+
+
+def outward_normals(vertices: np.ndarray, faces: np.ndarray, boundary: np.ndarray,
+                    components: tuple[int, np.ndarray] | None = None) -> np.ndarray:
     """Unit area-weighted vertex normals, flipped on closed components of negative volume.
 
-    Returns (n, 3) float64; zero rows for vertices in no face.
+    Returns (n, 3) float64; zero rows for vertices in no face. ``components``: what
+    :func:`face_components` returns, if already known.
     """
     n = len(vertices)
     p = vertices[faces]
@@ -195,10 +196,7 @@ def outward_normals(vertices: np.ndarray, faces: np.ndarray, boundary: np.ndarra
     normal = np.zeros((n, 3))
     for axis in range(3):
         normal[:, axis] = np.bincount(faces.ravel(), weights=np.repeat(face_normal[:, axis], 3), minlength=n)
-    rows = np.concatenate([faces[:, 0], faces[:, 0]])
-    cols = np.concatenate([faces[:, 1], faces[:, 2]])
-    n_comp, label = connected_components(csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n)),
-                                         directed=False)
+    n_comp, label = face_components(faces, n) if components is None else components
     volume = np.bincount(label[faces[:, 0]], weights=np.einsum("fi,fi->f", p[:, 0], np.cross(p[:, 1], p[:, 2])),
                          minlength=n_comp)
     open_comp = np.bincount(label, weights=boundary, minlength=n_comp) > 0
@@ -220,365 +218,6 @@ def concave_centres(vertices: np.ndarray, edges: np.ndarray, normals: np.ndarray
     return (degree > 0) & (height < -CONCAVE_TOL * scale)
 
 
-def face_twins(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
-    """Face across each edge, for consistently oriented manifold edges; -1 elsewhere.
-
-    Edge k of face f goes from faces[f, k] to faces[f, (k + 1) % 3]. Its twin is the only
-    face holding the reversed half-edge, provided that half-edge and its reverse are
-    both unique. Returns twin faces (m, 3) int64 and the slot of the reversed edge in
-    the twin face (m, 3) int64 (-1 where there is no twin).
-    """
-    start = faces.ravel()
-    end = faces[:, [1, 2, 0]].ravel()
-    key = start * n_vertices + end
-    unique, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    order = np.argsort(key, kind="stable")
-    reverse = end * n_vertices + start
-    pos = np.minimum(np.searchsorted(unique, reverse), len(unique) - 1)
-    ok = (unique[pos] == reverse) & (counts[pos] == 1) & (counts[inverse] == 1)
-    half = np.full(len(key), -1, dtype=np.int64)
-    half[ok] = order[np.searchsorted(key[order], reverse[ok])]
-    twin = np.where(half >= 0, half // 3, -1).reshape(-1, 3)
-    slot = np.where(half >= 0, half % 3, -1).reshape(-1, 3)
-    return twin, slot
-
-
-# ----------------------------------------------------------------------------- balls
-
-_BYTE_BITS = np.unpackbits(np.arange(256, dtype=np.uint8)[:, None], axis=1, bitorder="little").astype(np.float64)
-# Region rows per membership product: small enough for the (rows x centres) float block to
-# stay in cache and for OpenBLAS to stay single-threaded (it threads above m * n * k =
-# 2**18, and threads thrash when the pipeline's other processes hold the cores).
-_GEMM_SIZE = 2**18
-
-
-def ball_moments(balls: BallSets, vertices: np.ndarray, curvature: np.ndarray):
-    """Size, S_r, centre of mass and covariance of every ball.
-
-    Returns sizes (n,) int64, sphere_score (n,), centres (n, 3), covariances (n, 3, 3).
-    Per cluster, (features x region) @ (region x centres) membership products, the 0/1
-    membership expanded from the packed words by a byte lookup, a cache-sized block of
-    rows at a time.
-    """
-    n = len(vertices)
-    width = balls.n_words * WORD_BITS
-    sums = np.zeros((n, 11))
-    for cluster in range(balls.n_clusters):
-        part = balls.region(cluster)
-        region = balls.vertex[part]
-        centres = balls.sources[cluster]
-        valid = centres >= 0
-        shift = vertices[region].mean(axis=0)
-        y = vertices[region] - shift
-        features = np.column_stack([np.ones(len(region)), curvature[region], y,
-                                    y[:, 0] * y[:, 0], y[:, 0] * y[:, 1], y[:, 0] * y[:, 2],
-                                    y[:, 1] * y[:, 1], y[:, 1] * y[:, 2], y[:, 2] * y[:, 2]])
-        packed = balls.words[part].view(np.uint8).reshape(len(region), -1)
-        block = np.zeros((11, width))
-        rows = max(8, _GEMM_SIZE // (11 * width))
-        for row in range(0, len(region), rows):
-            member = np.take(_BYTE_BITS, packed[row:row + rows], axis=0).reshape(-1, width)
-            block += features[row:row + rows].T @ member
-        block = block[:, valid].T
-        count = block[:, :1]
-        mean = block[:, 2:5] / count
-        sums[centres[valid], 0:2] = block[:, 0:2]
-        sums[centres[valid], 2:5] = mean + shift
-        sums[centres[valid], 5:] = block[:, 5:] / count - _outer6(mean)
-    sizes = np.rint(sums[:, 0]).astype(np.int64)
-    centres = sums[:, 2:5].copy()
-    xx, xy, xz, yy, yz, zz = sums[:, 5:].T
-    covariances = np.stack([np.stack([xx, xy, xz], -1), np.stack([xy, yy, yz], -1),
-                            np.stack([xz, yz, zz], -1)], axis=1)
-    return sizes, sums[:, 1].copy(), centres, covariances
-
-
-def _outer6(mean: np.ndarray) -> np.ndarray:
-    x, y, z = mean.T
-    return np.stack([x * x, x * y, x * z, y * y, y * z, z * z], axis=1)
-
-
-def principal_axes(covariances: np.ndarray) -> np.ndarray:
-    """Unit eigenvector of the largest eigenvalue, largest-magnitude coordinate positive; (n, 3)."""
-    _, vectors = np.linalg.eigh(covariances)
-    axes = vectors[:, :, 2]
-    pivot = np.argmax(np.abs(axes), axis=1)
-    sign = np.sign(axes[np.arange(len(axes)), pivot])
-    return axes * np.where(sign == 0, 1.0, sign)[:, None]
-
-
-# ----------------------------------------------------------------------------- winding
-
-class _Planes:
-    """Heights d(v) = (x_v - Z_p) . A_p of vertices over the centres' planes.
-
-    Always evaluated as ((x a_x + y a_y) + z a_z) - Z_p . A_p, elementwise, so that a
-    vertex's side of a plane never depends on which step, or which array shape, asked.
-    """
-
-    def __init__(self, vertices: np.ndarray, centres: np.ndarray, axes: np.ndarray):
-        self.x, self.y, self.z = (np.ascontiguousarray(column) for column in vertices.T)
-        self.ax, self.ay, self.az = (np.ascontiguousarray(column) for column in axes.T)
-        self.offset = np.einsum("ij,ij->i", centres, axes)
-
-    def __call__(self, p: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Heights of v[i] over the plane of p[i]; (k,)."""
-        return self.x[v] * self.ax[p] + self.y[v] * self.ay[p] + self.z[v] * self.az[p] - self.offset[p]
-
-    def walker(self, p: np.ndarray) -> np.ndarray:
-        """(k, 4) plane coefficients for :meth:`step`, gathered once per walker."""
-        return np.stack([self.ax[p], self.ay[p], self.az[p], self.offset[p]], axis=1)
-
-    def step(self, coefficients: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """:meth:`__call__` with the coefficients of :meth:`walker`; the same values."""
-        return (self.x[v] * coefficients[:, 0] + self.y[v] * coefficients[:, 1] + self.z[v] * coefficients[:, 2]
-                - coefficients[:, 3])
-
-
-def _plane_frames(axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Orthonormal (e1, e2) spanning each plane, e1 x e2 = A; two (n, 3) arrays."""
-    reference = np.eye(3)[np.argmin(np.abs(axes), axis=1)]
-    e1 = np.cross(axes, reference)
-    e1 /= np.linalg.norm(e1, axis=1)[:, None]
-    return e1, np.cross(axes, e1)
-
-
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    """A difference of two polar angles (in (-2 pi, 2 pi)) brought to [-pi, pi)."""
-    return np.where(angle >= np.pi, angle - TWO_PI, np.where(angle < -np.pi, angle + TWO_PI, angle))
-
-
-def _ranges(start: np.ndarray, count: np.ndarray) -> np.ndarray:
-    """Concatenation of arange(start[i], start[i] + count[i])."""
-    offset = np.cumsum(count) - count
-    return np.repeat(start - offset, count) + np.arange(int(count.sum()))
-
-
-class _VertexFaces:
-    """Faces around each vertex (CSR)."""
-
-    def __init__(self, faces: np.ndarray, n: int):
-        order = np.argsort(faces.ravel(), kind="stable")
-        self.face = order // 3
-        self.first = np.searchsorted(faces.ravel()[order], np.arange(n + 1))
-
-    def pairs(self, centre: np.ndarray, vertex: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        count = self.first[vertex + 1] - self.first[vertex]
-        return np.repeat(centre, count), self.face[_ranges(self.first[vertex], count)]
-
-
-def _crossing_faces_at(centre, vertex, faces, around, balls, planes):
-    """Lowest-index crossing face (submesh face with vertices on both sides of the
-    plane) at each (centre, vertex) pair; (k,) int64, len(faces) where there is none."""
-    pair, face = around.pairs(np.arange(len(centre)), vertex)
-    who = np.repeat(centre[pair], 3)
-    corner = faces[face].ravel()
-    inside = balls.contains_pairs(who, corner).reshape(-1, 3).all(axis=1)
-    positive = (planes(who, corner) >= 0).reshape(-1, 3)
-    crossing = inside & positive.any(axis=1) & ~positive.all(axis=1)
-    best = np.full(len(centre), len(faces))
-    np.minimum.at(best, pair[crossing], face[crossing])
-    return best
-
-
-def seed_faces(balls, faces, neighbours, vertices, planes) -> np.ndarray:
-    """Seed face of every centre's winding path; (n,) int64, -1 when the ball has none.
-
-    From q = p: while no crossing face has q as a vertex, step to q's ball neighbour of
-    smallest |d| (lowest index on a tie) if that |d| is smaller than |d(q)|. The seed is
-    the lowest-index crossing face at the vertex reached or, where that descent stalls
-    (a local minimum of |d| with no crossing face, seen only when balls cover most of
-    the mesh), the crossing face whose centroid is nearest to x_p.
-    """
-    n, m = balls.n_vertices, len(faces)
-    around = _VertexFaces(faces, n)
-    seed = np.full(n, -1, dtype=np.int64)
-    centre, vertex = np.arange(n), np.arange(n)
-    height = planes(centre, vertex)
-    width = neighbours.shape[1] - 1
-    stalled = []
-    while len(centre):
-        step = neighbours[vertex, 1:].ravel()
-        who = np.repeat(centre, width)
-        ok = step < n
-        ok[ok] = balls.contains_pairs(who[ok], step[ok])
-        h = np.full(len(step), np.inf)
-        h[ok] = planes(who[ok], step[ok])
-        # a crossing face at q needs a ball neighbour on the other side of the plane
-        other_side = ((h >= 0) != np.repeat(height >= 0, width)) & ok
-        check = np.nonzero(other_side.reshape(-1, width).any(axis=1))[0]
-        found = np.zeros(len(centre), dtype=bool)
-        if len(check):
-            best = _crossing_faces_at(centre[check], vertex[check], faces, around, balls, planes)
-            found[check] = best < m
-            seed[centre[check[best < m]]] = best[best < m]
-        h = np.abs(h).reshape(-1, width)
-        low = h.min(axis=1)
-        nearest = np.where(h == low[:, None], step.reshape(-1, width), n).min(axis=1)
-        moves = ~found & (low < np.abs(height))
-        stalled.append(centre[~found & ~moves])
-        centre, vertex = centre[moves], nearest[moves]
-        height = planes(centre, vertex)
-    stalled = np.concatenate(stalled)
-    if len(stalled):
-        seed[stalled] = _nearest_crossing_faces(stalled, faces, balls, vertices, planes)
-    return seed
-
-
-def _nearest_crossing_faces(centre, faces, balls, vertices, planes):
-    """Crossing face whose centroid is nearest to x_p, for each centre p; (k,) int64, -1
-    when the ball has none.
-
-    A crossing face's heights span an interval of at most its longest edge around 0, so
-    only faces whose centroid is that close to the plane are tested.
-    """
-    m = len(faces)
-    corner = vertices[faces]
-    centroid = corner.mean(axis=1)
-    reach = np.linalg.norm(corner - np.roll(corner, 1, axis=1), axis=2).max(axis=1)[:, None] * (1 + 1e-9)
-    seed = np.full(len(centre), -1, dtype=np.int64)
-    chunk = max(1, 2**21 // m)
-    for start in range(0, len(centre), chunk):
-        p = centre[start:start + chunk]
-        near = np.multiply.outer(centroid[:, 0], planes.ax[p])
-        near += np.multiply.outer(centroid[:, 1], planes.ay[p])
-        near += np.multiply.outer(centroid[:, 2], planes.az[p])
-        near -= planes.offset[p]
-        face, j = np.nonzero(np.abs(near, out=near) <= reach)
-        who = np.repeat(p[j], 3)
-        inside = balls.contains_pairs(who, faces[face].ravel()).reshape(-1, 3).all(axis=1)
-        positive = (planes(who, faces[face].ravel()) >= 0).reshape(-1, 3)
-        crossing = inside & positive.any(axis=1) & ~positive.all(axis=1)
-        face, j = face[crossing], j[crossing]
-        gap = ((centroid[face] - vertices[p[j]]) ** 2).sum(axis=1)
-        order = np.lexsort((face, gap, j))
-        first = order[np.concatenate([[True], j[order][1:] != j[order][:-1]])] if len(order) else order
-        seed[start + j[first]] = face[first]
-    return seed
-
-
-def winding_paths(vertices, faces, twins, slots, balls, neighbours, centres, axes):
-    """Walk every centre's winding path from its seed face along the plane, both ways.
-
-    All walkers (two per centre: forward across entry edges, backward across exit edges)
-    advance one face per numpy step; a step only decides the next crossing edge, and the
-    crossing points, turns and path vertices are computed afterwards in one pass.
-    Returns W endpoints (n,), W swept (n,), closed (n,) bool, and the edge paths as
-    (ptr (n + 1,), vertex (t,)) in path order, consecutive repeats included.
-    """
-    n = len(vertices)
-    planes = _Planes(vertices, centres, axes)
-    seed = seed_faces(balls, faces, neighbours, vertices, planes)
-    p = np.nonzero(seed >= 0)[0]
-    corner = faces[seed[p]]
-    d = planes(np.repeat(p, 3), corner.ravel()).reshape(-1, 3)
-    positive = d >= 0
-    after = np.roll(positive, -1, axis=1)
-    rows = np.arange(len(p))
-    exit_k = np.argmax(positive & ~after, axis=1)    # + to -: where the seed's link starts
-    entry_k = np.argmax(~positive & after, axis=1)   # - to +: where it ends
-    # the seed's two crossing edges, then one walker per centre and direction (1 = forward)
-    k = np.concatenate([exit_k, entry_k])
-    both = np.concatenate([rows, rows])
-    u, w = corner[both, k], corner[both, (k + 1) % 3]
-    d_u, d_w = d[both, k], d[both, (k + 1) % 3]
-    who = p[both]
-    forward = np.repeat([0, 1], len(p))
-    seed_edges = (who, u, w, d_u, d_w)
-    row, col, shift = balls.membership_keys(who)
-    state = np.stack([who, seed[who], k, u, w, row, col, shift, forward], axis=1)
-    heights = np.stack([d_u, d_w], axis=1)
-    closed = np.zeros(n, dtype=bool)
-    # The two walkers of a closed loop meet half way round: forward's next face is where
-    # backward stands (or both want the same face, and backward yields).
-    current = np.full((2, n), -1)
-    current[:, p] = seed[p]
-    wanted = np.full((2, n), -1)
-    plane = planes.walker(who)
-    twin_code = np.where(twins >= 0, twins * 3 + slots, -1).ravel()
-    face_flat = faces.ravel()
-    records, step = [], 0
-    while len(state):
-        who, direction = state[:, 0], state[:, 8]
-        code = twin_code[state[:, 1] * 3 + state[:, 2]]
-        nxt, j = code // 3, code % 3
-        wanted[direction, who] = nxt
-        meet = (nxt == current[1 - direction, who]) | ((direction == 0) & (nxt == wanted[1, who]))
-        wanted[direction, who] = -1
-        closed[who[meet & (code >= 0)]] = True
-        third = face_flat[np.maximum(code - j + (j + 2) % 3, 0)]
-        go = (code >= 0) & ~meet & balls.contains_keyed(state[:, 5], state[:, 6], state[:, 7], third)
-        if not go.all():
-            state, heights, plane, nxt, j, third = state[go], heights[go], plane[go], nxt[go], j[go], third[go]
-            if not len(state):
-                break
-            who, direction = state[:, 0], state[:, 8]
-        current[direction, who] = nxt
-        d_t = planes.step(plane, third)
-        # the face's next crossing edge is (u, third) when third is on w's side, else (third, w)
-        same = (d_t >= 0) == (heights[:, 1] >= 0)
-        state[:, 1] = nxt
-        state[:, 2] = np.where(same, j + 1, j + 2) % 3
-        state[:, 3] = np.where(same, state[:, 3], third)
-        state[:, 4] = np.where(same, third, state[:, 4])
-        heights = np.stack([np.where(same, heights[:, 0], d_t), np.where(same, d_t, heights[:, 1])], axis=1)
-        records.append((state[:, [0, 8, 3, 4]], heights, step))
-        step += 1
-
-    # path order per centre: backward edges (last first), the seed's exit and entry edges, forward edges
-    if records:
-        ints = np.concatenate([r[0] for r in records])
-        hts = np.concatenate([r[1] for r in records])
-        steps = np.concatenate([np.full(len(r[0]), r[2]) for r in records])
-    else:
-        ints, hts, steps = np.zeros((0, 4), dtype=np.int64), np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
-    r_who, r_forward = ints[:, 0], ints[:, 1] == 1
-    n_back = np.bincount(r_who[~r_forward], minlength=n)
-    length = n_back + np.bincount(r_who[r_forward], minlength=n)
-    length[p] += 2
-    ptr = np.concatenate([[0], np.cumsum(length)])
-    s_who, s_u, s_w, s_du, s_dw = seed_edges
-    owner = np.concatenate([r_who, s_who])
-    edge_u, edge_w = np.concatenate([ints[:, 2], s_u]), np.concatenate([ints[:, 3], s_w])
-    d_u, d_w = np.concatenate([hts[:, 0], s_du]), np.concatenate([hts[:, 1], s_dw])
-    place = np.concatenate([np.where(r_forward, n_back[r_who] + 2 + steps, n_back[r_who] - 1 - steps),
-                            n_back[s_who] + np.repeat([0, 1], len(p))])
-    # a closed loop's first and last edges are the edge where its walkers met; start it at
-    # the seed's exit edge instead (rotate by n_back; the last place repeats the first)
-    size = length[owner]
-    rotate = closed[owner] & (place < size - 1)
-    place[rotate] = (place[rotate] - n_back[owner[rotate]]) % (size[rotate] - 1)
-    place += ptr[owner]
-
-    # crossing point x_u + t (x_w - x_u): polar angle in its plane, and the edge's end
-    # nearer to the plane (the path vertex)
-    gap = d_u - d_w
-    t = np.clip(np.divide(d_u, gap, out=np.full_like(gap, 0.5), where=gap != 0), 0.0, 1.0)
-    e1, e2 = _plane_frames(axes)
-    along = [np.zeros(len(owner)), np.zeros(len(owner))]
-    for axis, x in enumerate((planes.x, planes.y, planes.z)):
-        q = x[edge_u] + t * (x[edge_w] - x[edge_u]) - np.ascontiguousarray(centres[:, axis])[owner]
-        along[0] += q * np.ascontiguousarray(e1[:, axis])[owner]
-        along[1] += q * np.ascontiguousarray(e2[:, axis])[owner]
-    abs_u, abs_w = np.abs(d_u), np.abs(d_w)
-    total = int(ptr[-1])
-    theta, path = np.empty(total), np.empty(total, dtype=np.int64)
-    theta[place] = np.arctan2(along[1], along[0])
-    path[place] = np.where((abs_w < abs_u) | ((abs_w == abs_u) & (edge_w < edge_u)), edge_w, edge_u)
-    loops = np.nonzero(closed)[0]
-    theta[ptr[loops + 1] - 1], path[ptr[loops + 1] - 1] = theta[ptr[loops]], path[ptr[loops]]
-
-    # swept: the turns between consecutive crossing points of each path
-    owner = np.repeat(np.arange(n), length)
-    link = np.nonzero(owner[1:] == owner[:-1])[0]
-    sweep = np.bincount(owner[link], weights=_wrap(theta[link + 1] - theta[link]), minlength=n)
-    swept = np.minimum(np.abs(sweep), TWO_PI)
-    endpoints = np.full(n, np.pi)
-    is_open = p[~closed[p]]
-    endpoints[is_open] = TWO_PI - np.abs(_wrap(theta[ptr[is_open + 1] - 1] - theta[ptr[is_open]]))
-    endpoints[closed] = TWO_PI
-    return endpoints, swept, closed, ptr, path
-
 
 # ----------------------------------------------------------------------------- result
 
@@ -592,7 +231,7 @@ class ScoreResult:
         The faces used (degenerate and duplicate faces dropped); ``face_index`` (m,) maps
         them to rows of the input faces.
     radius : float
-    geodesic, winding_method : str
+    geodesic, winding_method, hop_distance, ranking : str
     mean_edge_length : float
     gauss_curvature : (n,) float64
     boundary : (n,) bool
@@ -600,10 +239,16 @@ class ScoreResult:
     ball_sizes : (n,) int64, |G_r(p)|.
     sphere_score : (n,) float64, S_r(p).
     centres, axes : (n, 3) float64, Z_r(p) and A_r(p).
-    winding : (n,) float64, W_r(p) of ``winding_method``; ``winding_endpoints`` and
-        ``winding_swept`` hold both variants.
+    winding : (n,) float64, the W the S^1 ranking uses: ``winding_method``'s value, with
+        the holdable closed-ring rule applied under ``ranking="holdable"``.
+    winding_endpoints, winding_swept, winding_paper : (n,) float64, the variants of
+        geocage/winding.py.
+    closed_non_separating : (n,) bool, closed rings that do not separate their surface
+        (computed only where the holdable rule needs it, else False).
     concave : (n,) bool
-    max_hops : int or None, the hop limit floor(r (1 + 1e-12) / mean edge length) ("hops" only).
+    bends_toward_hand : (n,) bool, (Z_r(p) - x_p) . n_p > 0.
+    max_hops : int or None, the hop limit ("hops" only): floor(r (1 + 1e-12) / mean edge
+        length), minus one for ``hop_distance="vertices"`` (at least 0).
     inconsistent_edges : int, edges of two faces that run the same way in both (faces
         not consistently oriented there: winding paths are cut at them).
     dropped_faces : dict, counts of ``degenerate`` and ``duplicate`` faces dropped.
@@ -612,9 +257,10 @@ class ScoreResult:
     def __init__(self, **fields):
         self._balls = fields.pop("balls")
         self._paths = fields.pop("paths")
+        self._half_score = fields.pop("half_score")
+        self._margins = fields.pop("margins")
         self.__dict__.update(fields)
-        self._sphere_rank = _rank(self.sphere_score, ~self.concave)
-        self._circle_rank = _rank(self.winding, np.ones(len(self.winding), dtype=bool))
+        self._rankings: dict = {}
 
     @property
     def n_vertices(self) -> int:
@@ -636,21 +282,32 @@ class ScoreResult:
         return self.face_index[inside[self.faces].all(axis=1)]
 
     def path(self, p: int) -> np.ndarray:
-        """P_r(p) as an edge path: ordered vertex indices, (k,) int64 (see module doc).
+        """P_r(p) as an edge path: ordered vertex indices, (k,) int64 (see geocage/winding.py).
 
         Consecutive entries are joined by a mesh edge; a closed path ends with its first
         vertex; empty when the ball has no link.
         """
         p = self._vertex(p)
-        ptr, vertex = self._paths["ptr"], self._paths["vertex"]
-        sequence = vertex[ptr[p]:ptr[p + 1]]
+        sequence = self._paths.vertex[self._paths.ptr[p]:self._paths.ptr[p + 1]]
         if len(sequence) == 0:
             return sequence.copy()
         return sequence[np.concatenate([[True], sequence[1:] != sequence[:-1]])]
 
     def path_closed(self, p: int) -> bool:
         """Whether P_r(p) is a closed loop."""
-        return bool(self._paths["closed"][self._vertex(p)])
+        return bool(self._paths.closed[self._vertex(p)])
+
+    def ring_perimeter(self, p: int) -> float:
+        """Length of P_r(p)'s crossing-point polygon in Pi (object units)."""
+        return float(self._paths.perimeter[self._vertex(p)])
+
+    def slip_margin(self, p: int) -> float:
+        """How far P_r(p) would have to grow to slide off its easier side (geocage/ranking.py)."""
+        return float(self._margins.margin(self._vertex(p)))
+
+    def half_radius_sphere_score(self, p: int) -> float:
+        """S of the ball of radius r / 2 at p (the holdable S^2 tie-break)."""
+        return float(self._half_score()[self._vertex(p)])
 
     def axis(self, p: int) -> np.ndarray:
         """A_r(p), (3,) unit vector."""
@@ -660,46 +317,80 @@ class ScoreResult:
         """Z_r(p), (3,)."""
         return self.centres[self._vertex(p)].copy()
 
+    def sphere_eligible(self) -> np.ndarray:
+        """Centres the S^2 ranking considers: non-concave (and, holdable, not bending toward the hand)."""
+        eligible = ~self.concave
+        if self.ranking == "holdable":
+            eligible &= ~self.bends_toward_hand
+        return eligible
+
     def best_sphere(self, n: int | None = None) -> np.ndarray:
-        """Non-concave vertices by S_r descending (ties: lower index first); the first n, or all."""
-        return _head(self._sphere_rank, n)
+        """Eligible centres by S_r descending, then (holdable) S_{r/2} descending, then index; first n, or all."""
+        n = _count(n)
+        if ("S2", n) not in self._rankings:
+            tiebreak = None if self.ranking == "paper" else (lambda p: self._half_score()[p])
+            self._rankings["S2", n] = rankings.rank(self.sphere_score, self.sphere_eligible(), n, tiebreak)
+        return self._rankings["S2", n].copy()
 
     def best_circle(self, n: int | None = None) -> np.ndarray:
-        """All vertices by W_r descending (ties: lower index first); the first n, or all."""
-        return _head(self._circle_rank, n)
+        """All vertices by W_r descending, then (holdable) slip margin descending and nearness of p to
+        its ring's plane, then index; first n, or all."""
+        n = _count(n)
+        if ("S1", n) not in self._rankings:
+            everyone = np.ones(self.n_vertices, dtype=bool)
+            if self.ranking == "paper":
+                self._rankings["S1", n] = rankings.rank(self.winding, everyone, n)
+            else:
+                height = np.abs(np.einsum("ij,ij->i", self.vertices - self.centres, self.axes))
+                self._rankings["S1", n] = rankings.rank(self.winding, everyone, n, self._margins,
+                                                        self._margins.upper_bounds, second=-height)
+        return self._rankings["S1", n].copy()
 
     def summary(self) -> dict:
         """Sizes and score ranges, plain Python types, for a stage's log or meta.json."""
         sizes = self.ball_sizes
         return {
             "vertices": self.n_vertices, "faces": len(self.faces), "dropped_faces": dict(self.dropped_faces),
-            "radius": self.radius, "geodesic": self.geodesic, "winding": self.winding_method,
+            "radius": self.radius, "geodesic": self.geodesic, "hop_distance": self.hop_distance,
+            "winding": self.winding_method, "ranking": self.ranking,
             "mean_edge_length": self.mean_edge_length, "max_hops": self.max_hops,
             "ball_size": {"min": int(sizes.min()), "median": float(np.median(sizes)), "max": int(sizes.max())},
             "sphere_score": {"min": float(self.sphere_score.min()), "max": float(self.sphere_score.max())},
             "winding_angle": {"min": float(self.winding.min()), "max": float(self.winding.max())},
-            "closed_paths": int(self._paths["closed"].sum()), "concave": int(self.concave.sum()),
+            "winding_paper": {"min": float(self.winding_paper.min()), "max": float(self.winding_paper.max())},
+            "closed_paths": int(self._paths.closed.sum()),
+            "closed_non_separating": int(self.closed_non_separating.sum()), "concave": int(self.concave.sum()),
+            "bends_toward_hand": int(self.bends_toward_hand.sum()),
             "boundary_vertices": int(self.boundary.sum()), "inconsistent_edges": self.inconsistent_edges,
         }
 
 
-def _rank(score: np.ndarray, eligible: np.ndarray) -> np.ndarray:
-    index = np.nonzero(eligible)[0]
-    key = np.rint(score[index] / SCORE_TIE_TOL)
-    return index[np.lexsort((index, -key))]
-
-
-def _head(ranking: np.ndarray, n) -> np.ndarray:
+def _count(n) -> int | None:
     if n is None:
-        return ranking.copy()
+        return None
     if isinstance(n, (bool, np.bool_)) or not isinstance(n, Integral) or n < 0:
         raise ValueError(f"n must be None or an int >= 0, got {n!r}")
-    return ranking[: int(n)].copy()
+    return int(n)
 
 
 # ----------------------------------------------------------------------------- entry point
 
-def score_mesh(vertices, faces, radius, geodesic: str = "hops", winding: str = "endpoints") -> ScoreResult:
+def _balls(graph, vertices, faces, radius, geodesic, hop_distance, heat=None):
+    """G_r(p) of every vertex, and the hop limit (None unless geodesic == "hops")."""
+    if geodesic == "hops":
+        hops = int(np.floor(radius / graph.mean_edge_length * (1 + DIST_RTOL)))
+        if hop_distance == "vertices":
+            hops -= 1  # a path of k edges has k + 1 vertices, p included
+        max_hops = int(min(max(hops, 0), len(vertices)))
+        return hop_balls(graph, vertices, max_hops), max_hops
+    if geodesic == "edges":
+        return distance_balls(vertices, edge_distances(graph, radius), radius), None
+    return distance_balls(vertices, heat if heat is not None else heat_distances(vertices, faces), radius), None
+
+
+def score_mesh(vertices, faces, radius, geodesic: str = "hops", winding: str = "endpoints",
+               hop_distance: str = "vertices", ranking: str = "holdable",
+               min_ring_edges: float = 4.0) -> ScoreResult:
     """Sphere score S_r, winding angle W_r and concavity of the geodesic ball of every vertex.
 
     Parameters
@@ -714,7 +405,14 @@ def score_mesh(vertices, faces, radius, geodesic: str = "hops", winding: str = "
     geodesic : {"hops", "edges", "heat"}
         Distance defining G_r(p); "hops" is the paper's.
     winding : {"endpoints", "swept"}
-        Which winding angle ``ScoreResult.winding`` holds (both are computed).
+        Which winding angle an open path's W is.
+    hop_distance : {"vertices", "edges"}
+        How "hops" counts a path: its vertices (the paper) or its edges (one ring more).
+    ranking : {"holdable", "paper"}
+        How the best centres are chosen (geocage/ranking.py).
+    min_ring_edges : float >= 0
+        holdable: a non-separating closed ring counts as a full winding only if its
+        polygon is at least this many mean edge lengths round.
 
     Returns
     -------
@@ -727,7 +425,8 @@ def score_mesh(vertices, faces, radius, geodesic: str = "hops", winding: str = "
 
     See the module docstring for the exact definitions.
     """
-    vertices, faces, radius = check_inputs(vertices, faces, radius, geodesic, winding)
+    vertices, faces, radius = check_inputs(vertices, faces, radius, geodesic, winding, hop_distance, ranking,
+                                           min_ring_edges)
     faces, face_index, n_degenerate, n_duplicate = clean_faces(faces)
     if len(faces) == 0:
         raise ValueError("faces must contain at least one triangle with three distinct vertices, got none")
@@ -735,41 +434,67 @@ def score_mesh(vertices, faces, radius, geodesic: str = "hops", winding: str = "
     mean_edge = graph.mean_edge_length
     if not mean_edge > 0:
         raise ValueError("faces must span a surface, got a mean edge length of 0 (all vertices coincide)")
+    n = len(vertices)
     curvature, boundary = gauss_curvature(vertices, faces)
-    normals = outward_normals(vertices, faces, boundary)
+    components = face_components(faces, n)
+    normals = outward_normals(vertices, faces, boundary, components)
     concave = concave_centres(vertices, graph.edges, normals, mean_edge)
-    max_hops = None
-    if geodesic == "hops":
-        max_hops = int(min(np.floor(radius / mean_edge * (1 + DIST_RTOL)), len(vertices)))
-        balls = hop_balls(graph, vertices, max_hops)
-    elif geodesic == "edges":
-        balls = distance_balls(vertices, edge_distances(graph, radius), radius)
-    else:
-        balls = distance_balls(vertices, heat_distances(vertices, faces), radius)
-    sizes, sphere, centres, covariances = ball_moments(balls, vertices, curvature)
-    axes = principal_axes(covariances)
-    twins, slots = face_twins(faces, len(vertices))
-    _, edge_faces = edge_face_counts(faces, len(vertices))
+    heat = heat_distances(vertices, faces) if geodesic == "heat" else None
+    balls, max_hops = _balls(graph, vertices, faces, radius, geodesic, hop_distance, heat)
+    sizes, sphere, centres, axes_cov = ball_moments(balls, vertices, curvature)
+    axes = principal_axes(axes_cov)
+    twins, slots = face_twins(faces, n)
+    _, edge_faces = edge_face_counts(faces, n)
     inconsistent = int((edge_faces == 2).sum() - (twins >= 0).sum() // 2)
-    endpoints, swept, closed, path_ptr, path_vertex = winding_paths(
-        vertices, faces, twins, slots, balls, graph.neighbours, centres, axes)
-    paths = {"closed": closed, "ptr": path_ptr, "vertex": path_vertex}
+    paths = winding_paths(vertices, faces, twins, slots, balls, graph.neighbours, centres, axes)
+    chosen = paths.endpoints if winding == "endpoints" else paths.swept
+
+    non_separating = np.zeros(n, dtype=bool)
+    parity = None
+    if ranking == "holdable":
+        min_ring = min_ring_edges * mean_edge
+        if paths.closed.any():
+            parity = rankings.CutParity(n, faces, graph.edges)
+            if parity.valid and parity.generators:
+                # every closed ring: the rule needs it for rings not round Z, the slip margin for the others
+                use = np.repeat(paths.closed, np.diff(paths.ptr))
+                use[paths.ptr[1:][paths.closed] - 1] = False  # a loop's repeated last crossing
+                non_separating = parity.non_separating(paths.ptr, paths.edge_u, paths.edge_w, use)
+        final = rankings.holdable_winding(chosen, paths, non_separating, min_ring)
+    else:
+        final = chosen
+    margins = rankings.SlipMargins(vertices, graph.edges, components[1], centres, axes, paths, non_separating,
+                                   plane_frames(axes), parity)
+    half = {}
+
+    def half_score() -> np.ndarray:
+        if "S" not in half:
+            half_balls, _ = _balls(graph, vertices, faces, radius / 2, geodesic, hop_distance, heat)
+            half["S"] = ball_moments(half_balls, vertices, curvature)[1]
+        return half["S"]
+
     return ScoreResult(
         vertices=vertices, faces=faces, face_index=face_index, radius=radius, geodesic=geodesic,
-        winding_method=winding, mean_edge_length=mean_edge, gauss_curvature=curvature, boundary=boundary,
-        normals=normals, ball_sizes=sizes, sphere_score=sphere, centres=centres, axes=axes,
-        winding=endpoints if winding == "endpoints" else swept, winding_endpoints=endpoints,
-        winding_swept=swept, concave=concave, max_hops=max_hops, inconsistent_edges=inconsistent,
-        dropped_faces={"degenerate": n_degenerate, "duplicate": n_duplicate}, balls=balls, paths=paths)
+        winding_method=winding, hop_distance=hop_distance, ranking=ranking, mean_edge_length=mean_edge,
+        gauss_curvature=curvature, boundary=boundary, normals=normals, ball_sizes=sizes, sphere_score=sphere,
+        centres=centres, axes=axes, winding=final, winding_endpoints=paths.endpoints, winding_swept=paths.swept,
+        winding_paper=paths.paper, closed_non_separating=non_separating, concave=concave,
+        bends_toward_hand=rankings.bends_toward_hand(vertices, centres, normals), max_hops=max_hops,
+        inconsistent_edges=inconsistent, dropped_faces={"degenerate": n_degenerate, "duplicate": n_duplicate},
+        balls=balls, paths=paths, half_score=half_score, margins=margins)
 
 
 # --------------------------------------------------------------------------- runner
 def best_centres(result: ScoreResult) -> tuple[int, int]:
-    """The best S^2 centre (non-concave; every vertex if all are concave) and the best S^1 centre."""
+    """The best S^2 centre (among the eligible; the best of all vertices if none is) and the best S^1 centre."""
     sphere = result.best_sphere(1)
     if len(sphere) == 0:
-        sphere = _rank(result.sphere_score, np.ones(result.n_vertices, dtype=bool))[:1]
+        sphere = rankings.rank(result.sphere_score, np.ones(result.n_vertices, dtype=bool), 1)
     return int(sphere[0]), int(result.best_circle(1)[0])
+
+
+def _finite_or_none(value: float):
+    return float(value) if np.isfinite(value) else None
 
 
 def run(ctx) -> dict:
@@ -781,17 +506,23 @@ def run(ctx) -> dict:
 
     vertices, faces = read_ply(ctx.inputs["mesh"] / "mesh.ply")
     radius = float(np.pi / ctx.params["scale"])
-    result = score_mesh(vertices, faces, radius, geodesic=ctx.params["geodesic"], winding=ctx.params["winding"])
+    params = ctx.params
+    result = score_mesh(vertices, faces, radius, geodesic=params["geodesic"], winding=params["winding"],
+                        hop_distance=params["hop_distance"], ranking=params["ranking"],
+                        min_ring_edges=params["min_ring_edges"])
     top = ctx.params["top"]
     sphere_rank, circle_rank = result.best_sphere(top), result.best_circle(top)
     p_sphere, p_circle = best_centres(result)
     if len(sphere_rank) == 0:
-        ctx.warn("every centre has a concave 1-ring; the S2 centre is the best of all vertices")
+        ctx.warn("no centre is eligible for S2 (all concave or bending toward the hand); "
+                 "the S2 centre is the best of all vertices")
         sphere_rank = np.array([p_sphere])
     arrays = {
         "gauss_curvature": result.gauss_curvature, "sphere_score": result.sphere_score,
         "winding": result.winding, "winding_endpoints": result.winding_endpoints,
-        "winding_swept": result.winding_swept, "concave": result.concave, "ball_sizes": result.ball_sizes,
+        "winding_swept": result.winding_swept, "winding_paper": result.winding_paper,
+        "closed_non_separating": result.closed_non_separating, "bends_toward_hand": result.bends_toward_hand,
+        "concave": result.concave, "ball_sizes": result.ball_sizes,
         "normals": result.normals, "sphere_ranking": sphere_rank, "circle_ranking": circle_rank,
         "sphere_ball": result.ball(p_sphere), "circle_ball": result.ball(p_circle),
         "circle_path": result.path(p_circle), "circle_axis": result.axis(p_circle),
@@ -825,6 +556,11 @@ def run(ctx) -> dict:
         "best_sphere_score_pi": float(result.sphere_score[p_sphere] / np.pi),
         "best_circle_vertex": p_circle, "best_winding": float(result.winding[p_circle]),
         "best_winding_pi": float(result.winding[p_circle] / np.pi),
+        "best_winding_paper_pi": float(result.winding_paper.max() / np.pi),
+        "circle_closed": result.path_closed(p_circle), "circle_perimeter": result.ring_perimeter(p_circle),
+        "circle_non_separating": bool(result.closed_non_separating[p_circle]),
+        "circle_slip_margin": _finite_or_none(result.slip_margin(p_circle)) if params["ranking"] == "holdable"
+        else None,
         "total_curvature_pi": total / np.pi, "genus": genus, "concave_fraction": float(result.concave.mean()),
         "sphere_ball_size": int(len(arrays["sphere_ball"])), "circle_path_length": int(len(arrays["circle_path"])),
         "details": result.summary(),

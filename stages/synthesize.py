@@ -401,7 +401,7 @@ def hand_base_pose(point: np.ndarray, normal: np.ndarray, axis: np.ndarray | Non
 
 # --------------------------------------------------------------------------- runner
 SOURCES = ("geocage/meshio.py", "geocage/recording.py", "geocage/physics.py", "stages/decompose.py",
-           "geocage/hands.py", "geocage/grasping.py", "data/hands/hexapus.yaml", "data/hands/two_finger.yaml",
+           "geocage/hands.py", "geocage/grasping.py", "geocage/closing.py", "data/hands/hexapus.yaml", "data/hands/two_finger.yaml",
            "data/hands/schunk_sdh.yaml", "data/hands/anthropomorphic.yaml")
 LIBRARIES = ("numpy", "scipy", "open3d", "pybullet")
 NET = "net"
@@ -439,6 +439,7 @@ def run(ctx) -> dict:
         ranking = data["sphere_ranking" if cage == "S2" else "circle_ranking"]
         ball = data["sphere_ball" if cage == "S2" else "circle_ball"]
         axis = data["sphere_axis" if cage == "S2" else "circle_axis"]
+        ball_centre = data["sphere_centre" if cage == "S2" else "circle_centre"]
         path = data["circle_path"] if cage == "S1" else np.zeros(0, dtype=np.int64)
     centre_vertex = int(ranking[0])
     points, normals, _ = closest_surface_points(original_v, original_f, noisy_v[[centre_vertex]])
@@ -446,6 +447,7 @@ def run(ctx) -> dict:
     grasp = {"object": label["object"], "scale": label["scale"], "sample": label["sample"], "hand": hand,
              "cage": cage, "centre_vertex": centre_vertex, "point": points[0].tolist(),
              "normal": normals[0].tolist(), "axis": np.asarray(axis, dtype=float).tolist(),
+             "ball_centre": np.asarray(ball_centre, dtype=float).tolist(),
              "metres_per_unit": metres_per_unit, "finger_length": params["finger_length"],
              "mean_edge_length": edge}
     if hand == NET:
@@ -462,12 +464,14 @@ def run(ctx) -> dict:
     else:
         from geocage.grasping import synthesize_hand_grasp
 
+        options = dict(params["hand"])
+        options["approach_mode"], options["autoclose_mode"] = options.pop("approach"), options.pop("autoclose")
         closed = synthesize_hand_grasp(parts, hand, points[0], normals[0], np.asarray(axis), cage,
-                                       metres_per_unit, finger_length=params["finger_length"], **params["hand"])
+                                       metres_per_unit, ball_centre=np.asarray(ball_centre),
+                                       finger_length=params["finger_length"], **options)
         grasp.update(closed)
-        summary = {k: closed[k] for k in ("min_distance", "all_fingers_closed", "approach_blocked") if k in closed}
-        if closed.get("approach_blocked"):
-            ctx.warn("the hand could not start clear of the object; it was backed off")
+        summary = {k: closed[k] for k in ("min_distance", "all_fingers_closed", "approach_blocked",
+                                          "approach_attempts", "palm_distance") if k in closed}
     with open(ctx.out / "grasp.json", "w") as handle:
         json.dump(grasp, handle, indent=1, sort_keys=True)
 

@@ -319,7 +319,7 @@ class _Timeline:
 
 # --------------------------------------------------------------------------- runner
 SOURCES = ("geocage/physics.py", "geocage/recording.py", "stages/decompose.py", "geocage/hands.py",
-           "geocage/grasping.py", "data/hands/hexapus.yaml", "data/hands/two_finger.yaml",
+           "geocage/grasping.py", "geocage/closing.py", "data/hands/hexapus.yaml", "data/hands/two_finger.yaml",
            "data/hands/schunk_sdh.yaml", "data/hands/anthropomorphic.yaml")
 LIBRARIES = ("pybullet", "numpy", "scipy")
 RESULT_LABELS = ("object", "scale", "sample", "hand", "cage")
@@ -332,7 +332,7 @@ def hand_of(grasp: dict, params: dict):
         return np.asarray(spheres["centres"], dtype=np.float64), np.asarray(spheres["radii"], dtype=np.float64)
     from geocage.grasping import articulated_hand_builder
 
-    return articulated_hand_builder(grasp, mass_ratio=params["hand_mass_ratio"])
+    return articulated_hand_builder(grasp, motors=params["finger_motors"], mass_ratio=params["hand_mass_ratio"])
 
 
 def run(ctx) -> dict:
@@ -343,7 +343,7 @@ def run(ctx) -> dict:
 
     grasp = json.loads((ctx.inputs["grasp"] / "grasp.json").read_text())
     parts = load_parts(ctx.inputs["parts"] / "parts.npz")
-    options = {k: v for k, v in ctx.params.items() if k not in ("seed", "scale", "finger_length")}
+    options = {k: v for k, v in ctx.params.items() if k not in ("seed", "scale", "finger_length", "finger_motors")}
     result = verify_grasp(parts, hand_of(grasp, ctx.params), grasp["metres_per_unit"], ctx.params["seed"],
                           record=True, **options)
     timeline = result.pop("timeline")

@@ -279,7 +279,9 @@ def test_autoclose_touches_or_reaches_limits_without_penetrating(case):
         distances = link_distances(client, body, obj.body_id, 4 * FINGER_LENGTH)
         palm_normal = Rotation.from_quat(grasp["base_orientation"]).apply([0, 0, 1.0])
     assert min(distances.values()) > -PENETRATION_TOLERANCE  # nothing inside the object
-    assert abs(min(distances.values()) - grasp["min_distance"]) < 1e-6
+    # the same measure in another world: Bullet's GJK moves by up to ~5e-5 m where a box face
+    # lies parallel to a hull face (seen for the anthropomorphic hand on the bar)
+    assert abs(min(distances.values()) - grasp["min_distance"]) < PENETRATION_TOLERANCE
     assert np.abs(palm_normal - [0, 0, -1]).max() < 1e-12  # palm faces the object
     for finger in spec.fingers:
         nearest = min(distances.get(indices[j.name], np.inf) for j in spec.finger_joints(finger))
@@ -383,3 +385,40 @@ def test_synthesize_and_builder_check_their_inputs():
     builder = articulated_hand_builder(grasp)
     with pytest.raises(ValueError, match="m per unit"):
         verify_grasp(parts, builder, 2 * METRES_PER_UNIT, 0)
+
+
+# ----------------------------------------------------------- controls of the caging test
+
+
+def test_a_hand_left_open_fails():
+    grasp, parts = grasp_for("hexapus-S2-sphere")
+    opened = dict(grasp, joint_angles=[grasp["preshape"][name] for name in grasp["joint_names"]])
+    for seed in (0, 1):
+        result = verify_grasp(parts, articulated_hand_builder(opened), METRES_PER_UNIT, seed)
+        assert not result["passed"] and result["fell"], result
+
+
+def test_a_hand_closed_round_a_bar_holds_it_without_friction():
+    """Two fingers wrapped round the dumbbells' bar at scale 4: the end balls cannot pass
+    the ring, so it holds with friction 0 (a cage, not a friction grasp)."""
+    hand, cage, make, point, normal, axis = CASES["two_finger-S1-dumbbell"]
+    parts = make()
+    metres_per_unit = 4 * METRES_PER_UNIT
+    grasp = synthesize_hand_grasp(parts, hand, np.array(point, float), np.array(normal, float),
+                                  np.array(axis, float), cage, metres_per_unit,
+                                  ball_centre=np.zeros(3), finger_collisions=True)
+    assert grasp["all_fingers_closed"] and grasp["approach_reached"]
+    for seed in (0, 1, 2):
+        result = verify_grasp(parts, articulated_hand_builder(grasp), metres_per_unit, seed, friction=0.0)
+        assert result["passed"], (seed, result)
+
+
+def test_a_hand_on_the_wrong_side_fails():
+    """The same closed hexapus, turned so that its palm faces away from the sphere."""
+    grasp, parts = grasp_for("hexapus-S2-sphere")
+    turned = Rotation.from_quat(grasp["base_orientation"]) * Rotation.from_rotvec([np.pi, 0.0, 0.0])
+    lifted = np.asarray(grasp["base_position"]) + np.array([0.0, 0.0, 0.05])
+    wrong = dict(grasp, base_orientation=turned.as_quat().tolist(), base_position=lifted.tolist())
+    for seed in (0, 1):
+        result = verify_grasp(parts, articulated_hand_builder(wrong), METRES_PER_UNIT, seed)
+        assert not result["passed"] and result["fell"], result

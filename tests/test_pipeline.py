@@ -183,12 +183,16 @@ def test_scores_stage_writes_rankings_balls_and_recordings(tmp_path):
             for key in ("gauss_curvature", "winding", "concave"):
                 assert data[key].shape == (n,)
             ranking = data["sphere_ranking"]
-            assert not data["concave"][ranking].any()
+            eligible = ~data["concave"] & ~data["bends_toward_hand"]  # the holdable default
+            assert eligible[ranking].all()
             assert meta["summary"]["best_sphere_vertex"] == ranking[0]
-            assert data["sphere_score"][ranking[0]] == data["sphere_score"][~data["concave"]].max()
+            assert data["sphere_score"][ranking[0]] == data["sphere_score"][eligible].max()
             assert data["circle_ranking"][0] == meta["summary"]["best_circle_vertex"]
             assert ranking[0] in data["sphere_ball"]
-            assert np.pi - 1e-9 <= data["winding"].min() and data["winding"].max() <= 2 * np.pi + 1e-9
+            assert np.pi - 1e-9 <= data["winding_endpoints"].min() and data["winding_endpoints"].max() <= 2 * np.pi
+            # holdable: closed rings that neither go round Z nor are handles keep their swept angle
+            assert 0 <= data["winding"].min() and data["winding"].max() <= 2 * np.pi + 1e-9
+            assert (data["winding"] <= data["winding_endpoints"] + 1e-12).all()
         scale = meta["label"]["scale"]
         assert abs(meta["summary"]["radius"] - np.pi / scale) < 1e-12
         entities = recording_entities(folder / "recording.rrd")

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import trimesh
 
-import stages.scores as scores
+import geocage.winding as winding
 from stages.scores import SCORE_TIE_TOL, TWO_PI, score_mesh
 
 GB_TOL = 1e-9  # Gauss-Bonnet and curvature cross-checks
@@ -171,12 +171,15 @@ def test_sphere_score_is_the_curvature_sum_over_the_ball():
 
 # ----------------------------------------------------------------------------- balls
 
+@pytest.mark.parametrize("hop_distance", ["vertices", "edges"])
 @pytest.mark.parametrize("radius", [0.05, 0.2, 0.45, 1.0, 3.0])
-def test_hop_balls_match_networkx_breadth_first_search(radius):
+def test_hop_balls_match_networkx_breadth_first_search(radius, hop_distance):
     vertices, faces = ellipsoid(2)
-    result = score_mesh(vertices, faces, radius)
+    result = score_mesh(vertices, faces, radius, hop_distance=hop_distance)
     graph = mesh_graph(vertices, faces)
-    hops = int(np.floor(radius / result.mean_edge_length * (1 + 1e-12)))
+    # the paper counts the vertices of a path, p included: k edges are k + 1 vertices
+    hops = int(np.floor(radius / result.mean_edge_length * (1 + 1e-12))) - (hop_distance == "vertices")
+    assert result.max_hops == max(hops, 0)
     for p in range(len(vertices)):
         expected = sorted(nx.single_source_shortest_path_length(graph, p, cutoff=hops))
         assert np.array_equal(result.ball(p), expected), p
@@ -187,8 +190,21 @@ def test_hop_radius_exactly_on_a_hop_includes_that_hop():
     vertices, faces = sphere(2)
     ell = score_mesh(vertices, faces, 1.0).mean_edge_length
     graph = mesh_graph(vertices, faces)
-    result = score_mesh(vertices, faces, 3 * ell)
+    result = score_mesh(vertices, faces, 3 * ell, hop_distance="edges")
     assert np.array_equal(result.ball(0), sorted(nx.single_source_shortest_path_length(graph, 0, cutoff=3)))
+    # counting vertices, r = 3 mean edges reaches paths of 3 vertices: 2 edges
+    result = score_mesh(vertices, faces, 3 * ell)
+    assert np.array_equal(result.ball(0), sorted(nx.single_source_shortest_path_length(graph, 0, cutoff=2)))
+
+
+def test_counting_vertices_a_ball_smaller_than_two_edges_is_its_centre():
+    vertices, faces = sphere(2)
+    ell = score_mesh(vertices, faces, 1.0).mean_edge_length
+    for radius in (0.5 * ell, ell, 1.99 * ell):
+        result = score_mesh(vertices, faces, radius)
+        assert result.max_hops == 0 and (result.ball_sizes == 1).all(), radius
+        assert np.array_equal(result.ball(7), [7])
+    assert (score_mesh(vertices, faces, 2 * ell).ball_sizes > 1).all()
 
 
 @pytest.mark.parametrize("radius", [0.1, 0.4])
@@ -228,10 +244,12 @@ def test_balls_grow_and_nest_with_radius(geodesic):
 
 def test_hop_and_edge_balls_agree_on_an_equilateral_mesh():
     vertices, faces = sphere(4)
-    hops = score_mesh(vertices, faces, 1.0).ball_sizes
+    hops = score_mesh(vertices, faces, 1.0, hop_distance="edges").ball_sizes
     edges = score_mesh(vertices, faces, 1.0, geodesic="edges").ball_sizes
     ratio = hops / edges
     assert abs(ratio.mean() - 1) < 0.02 and np.abs(ratio - 1).max() < 0.10
+    # counting a path's vertices (the paper) takes one ring off every hop ball
+    assert (score_mesh(vertices, faces, 1.0).ball_sizes < hops).all()
 
 
 def test_heat_balls_match_true_geodesic_balls_and_edge_metrics_are_smaller():
@@ -244,8 +262,10 @@ def test_heat_balls_match_true_geodesic_balls_and_edge_metrics_are_smaller():
     heat = score_mesh(vertices, faces, 1.0, geodesic="heat").ball_sizes
     assert np.abs(heat / exact - 1).max() < 0.05
     for geodesic in ("hops", "edges"):
-        ratio = score_mesh(vertices, faces, 1.0, geodesic=geodesic).ball_sizes / exact
+        ratio = score_mesh(vertices, faces, 1.0, geodesic=geodesic, hop_distance="edges").ball_sizes / exact
         assert 0.75 < ratio.mean() < 0.9 and ratio.max() <= 1.0
+    ratio = score_mesh(vertices, faces, 1.0, hop_distance="vertices").ball_sizes / exact
+    assert 0.55 < ratio.mean() < 0.75
 
 
 def test_balls_stay_in_their_component():
@@ -293,12 +313,14 @@ def test_open_winding_on_a_cylinder_equals_the_swept_angle():
     """A ball that does not quite wrap the capsule: its path is an arc, monotone in angle,
     so the endpoint formula 2 pi - Angle(a, b) is the swept angle."""
     vertices, faces = capsule()
-    result = score_mesh(vertices, faces, 0.35, winding="swept")
+    result = score_mesh(vertices, faces, 0.35, winding="swept", ranking="paper")
     middle = np.nonzero((np.abs(vertices[:, 2]) < 0.2) & (result.winding_endpoints < TWO_PI - 1e-6))[0]
     assert len(middle) > 10
     assert (result.winding[middle] > np.pi).all()
     assert np.abs(result.winding_endpoints[middle] - result.winding_swept[middle]).max() < 1e-9
     assert result.winding is result.winding_swept
+    holdable = score_mesh(vertices, faces, 0.35, winding="swept")  # open paths keep their method's W
+    assert np.array_equal(holdable.winding[middle], result.winding_swept[middle])
 
 
 def test_winding_on_a_flat_plate_is_pi():
@@ -414,10 +436,10 @@ def reference_winding(vertices, faces, ball, centre, axis, p):
 def test_winding_matches_the_reference(mesh, radius, monkeypatch):
     vertices, faces = mesh()
     stalls = []
-    nearest = scores._nearest_crossing_faces
-    monkeypatch.setattr(scores, "_nearest_crossing_faces", lambda centre, *a: stalls.append(len(centre))
+    nearest = winding._nearest_crossing_faces
+    monkeypatch.setattr(winding, "_nearest_crossing_faces", lambda centre, *a: stalls.append(len(centre))
                         or nearest(centre, *a))
-    result = score_mesh(vertices, faces, radius)
+    result = score_mesh(vertices, faces, radius, hop_distance="edges", ranking="paper")
     graph = mesh_graph(vertices, faces)
     hops = int(np.floor(radius / result.mean_edge_length * (1 + 1e-12)))
     n_closed = 0
@@ -485,17 +507,17 @@ def _assert_ranked(score, ranking):
     assert (np.diff(ranking)[tied] > 0).all()
 
 
-def test_rankings_descend_and_break_ties_by_index():
+def test_paper_rankings_descend_and_break_ties_by_index():
     vertices, faces = sphere(3)
-    result = score_mesh(vertices, faces, 4.0)  # every ball is the sphere: S = 4 pi for all
+    result = score_mesh(vertices, faces, 4.0, ranking="paper")  # every ball is the sphere: S = 4 pi for all
     assert np.array_equal(result.best_sphere(), np.arange(len(vertices)))
     assert np.array_equal(result.best_sphere(5), np.arange(5))
     vertices, faces = ellipsoid(3)
-    result = score_mesh(vertices, faces, 0.5)
+    result = score_mesh(vertices, faces, 0.5, ranking="paper")
     _assert_ranked(result.sphere_score, result.best_sphere())
     _assert_ranked(result.winding, result.best_circle())
     assert len(result.best_circle()) == len(vertices) and len(result.best_circle(0)) == 0
-    grid = score_mesh(*triangle_grid(), 0.3)  # many exact ties at W = pi
+    grid = score_mesh(*triangle_grid(), 0.3, ranking="paper")  # many exact ties at W = pi
     _assert_ranked(grid.winding, grid.best_circle())
 
 
@@ -553,7 +575,7 @@ def test_open_mesh_gives_no_nan(geodesic):
 
 def test_result_queries():
     vertices, faces = ellipsoid(2)
-    result = score_mesh(vertices, faces, 0.4)
+    result = score_mesh(vertices, faces, 0.4, hop_distance="edges")
     ball = result.ball(7)
     assert 7 in ball and (np.diff(ball) > 0).all()
     submesh = result.ball_faces(7)

@@ -21,6 +21,8 @@ sources:
   - "Wei, Dai, Wang, Luo, IJHR 8(3) 2011: five fingers, a reconfigurable (metamorphic) palm carrying the thumb"
   - "phalanx proportions of a human hand (middle finger: proximal 0.49, middle 0.30, distal 0.21 of its length), palm and plate sizes, the palm joint modelled as one swivel of the thumb's plate about the palm normal, and all joint limits: our choices, the KCL hand's drawings are not available to us"
 cages: [S2, S1]
+mass_kg: 1.2              # our choice, a human-sized robot hand
+joint_torque_nm: {default: 100.0}  # our choice, as the hexapus: the paper's simulated hand had no motor limits
 palm:
   shape: box
   length: 0.6

@@ -13,6 +13,8 @@ sources:
   - "Zarubin et al. 2013, Sec. IV-D: 6 fingers, every finger of 6 square segments attached by revolute joints"
   - "palm radius 0.2 F_l, plate thickness F_l / 24 and joint limits [-30, 90] deg: our choice (the paper's libORS model is not published); the palm radius is the smallest that keeps adjacent finger roots apart (hexagon side = radius > plate width)"
 cages: [S2]
+mass_kg: 1.0              # our choice (the libORS model is not published)
+joint_torque_nm: {default: 100.0}  # our choice: the paper's libORS hands had no motor limits; 100 N m holds the heaviest Table I object (about 30 kg at scale 8) at a finger's length
 palm:
   shape: cylinder
   radius: 0.2

@@ -20,6 +20,12 @@ sources:
   - "ipa320/schunk_modular_robotics, schunk_description/urdf/sdh/sdh.urdf.xacro: finger bases at (19.05, +-33, 74.5) mm and the thumb at (-38.11, 0, 74.5) mm (radius 38.1 mm), knuckle 16.5 mm, proximal 86.5 mm; finger_21 mimics the knuckle joint about the opposite axis"
   - "link cross-sections (knuckle 28 x 28 mm, proximal 25 x 20 mm, distal 22 x 18 mm) and the palm thickness used in simulation: our estimates, the datasheet gives no collision geometry"
 cages: [S2, S1]
+mass_kg: 1.95             # SDH datasheet: 1.95 kg
+joint_torque_nm: {knuckle: 2.1, proximal: 2.1, distal: 1.4}
+# The SDH's fingers stand 155 mm out of the palm: pushing the palm (and its 16.5 mm knuckles) onto a
+# scale-1 object opens them flat and they close poorly (measured on 2 samples of every Table I row:
+# S2 4 % with the palm approach, 25 % stopping when any link reaches the clearance), so it stops there.
+approach: any_link   # SDH datasheet: 2.1 N m proximal, 1.4 N m distal (knuckle: taken as the proximal's)
 palm:
   shape: cylinder
   radius: 0.3225806        # 50 mm

@@ -11,6 +11,7 @@ description: >
 sources:
   - "Zarubin et al. 2013, Sec. IV-D: the 2-finger hand uses only 2 opposing fingers of the hexapus"
 cages: [S1]
+mass_kg: 0.5              # our choice: the hexapus's palm and two of its fingers
 # Fig. 6e: both fingers stretched.
 preshapes:
   S1: {}

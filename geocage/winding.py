@@ -1,0 +1,453 @@
+"""The winding path P_r(p) of every geodesic ball and its winding angles (paper Sec. IV-C, Fig. 5).
+
+Pure functions on arrays; coordinates in object units, angles in radians. Every centre's
+path is walked at once, one face per numpy step; nothing loops over vertices in Python.
+
+Definitions (what the code computes, exactly)
+---------------------------------------------
+Z_r(p), A_r(p): centre of mass and principal axis of the ball's vertices (stages.scores).
+Let ``d(v) = (x_v - Z) . A`` and call v positive when d(v) >= 0.
+A *crossing face* is a ball face (all three vertices in G_r(p)) whose vertices are not all
+on one side. It meets the plane Pi (through Z, normal A) in one segment, a *link*, from
+the crossing point on its edge that goes positive -> negative in the face's vertex order
+to the crossing point on its edge that goes negative -> positive; edge (u, w) crosses at
+x_u + t (x_w - x_u), t = d(u) / (d(u) - d(w)). The link of the face across a link's
+second edge follows it, so links chain into the pieces of the polygon Pi ∩ G_r(p), open
+paths or closed loops; a chain ends where the next face is not in the ball, and at
+boundary, non-manifold and inconsistently oriented edges.
+
+P_r(p) is the chain through a *seed* face: from q = p, while no crossing face has q as a
+vertex, step to q's ball neighbour of smallest |d| (lowest index on a tie) if its |d| is
+smaller than |d(q)|; the seed is the lowest-index crossing face at the vertex reached or,
+if the descent stalls at a local minimum of |d| (seen only with balls covering most of a
+mesh), the crossing face whose centroid is nearest to x_p. The chain is followed from the
+seed forward and backward until it ends or comes back to the seed (a closed loop).
+As an edge path P_r(p) is, for each crossing edge in chain order, its end nearer to Pi
+(smaller |d|, lower index on a tie), repeats dropped; consecutive vertices are joined by a
+mesh edge, and a closed path ends where it began.
+
+Winding angles, all in the plane Pi, about Z:
+
+``endpoints`` (the paper's formula, as this project has always read it): 2 pi if P_r(p) is a
+closed loop, else ``2 pi - Angle_Z(a, b)``, a and b the first and last crossing points of
+the path projected on Pi and Angle their unsigned angle at Z in [0, pi]; in [pi, 2 pi].
+
+``paper`` (the paper's words taken literally: "the projections of the end-points of
+P_r(p)"): ``2 pi - Angle_Z(a, b)`` with a and b the first and last distinct *vertices* of
+the edge path, and no special case for closed loops (a loop's path is opened at its seed,
+so its first and last vertices are neighbours on the loop and W falls short of 2 pi by
+about 2 pi / its vertex count); pi for a path of fewer than two vertices.
+
+``swept`` (the quantity the paper approximates): |sum over the links of the signed angle
+each subtends at Z about A|, capped at 2 pi, i.e. the unwrapped polar-angle sweep of the
+projected path; in [0, 2 pi], 2 pi for a loop around the axis, 0 for one that is not.
+It is ill-defined when the path runs through Z, as on an exactly flat ball, where Z lies
+on the surface: the polar angle jumps there; the endpoint formula gives pi as it should.
+
+A ball with no link (a single vertex, or no face crossing Pi) gets W = pi (endpoints,
+paper) and 0 (swept).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+TWO_PI = 2.0 * np.pi
+
+
+@dataclass
+class WindingPaths:
+    """The winding paths of every centre (t crossing points in all).
+
+    Attributes
+    ----------
+    endpoints, swept, paper : (n,) float64
+        The three winding angles of the module doc.
+    closed : (n,) bool
+        P_r(p) is a closed loop.
+    perimeter : (n,) float64
+        Length of the projected crossing-point polygon (closed loops: all the way round).
+    ptr : (n + 1,) int64
+        Centre p's crossing points are ``ptr[p]:ptr[p + 1]``, in path order; a closed
+        loop's last entry repeats its first.
+    vertex : (t,) int64
+        The path vertex of each crossing (consecutive repeats included).
+    edge_u, edge_w : (t,) int64
+        The crossed mesh edge of each crossing point.
+    plane_x, plane_y : (t,) float64
+        Crossing points in Pi: coordinates along (e1, e2) of :func:`plane_frames`, origin Z
+        (``plane_xy``: the two as (t, 2)).
+    """
+
+    endpoints: np.ndarray
+    swept: np.ndarray
+    paper: np.ndarray
+    closed: np.ndarray
+    perimeter: np.ndarray
+    ptr: np.ndarray
+    vertex: np.ndarray
+    edge_u: np.ndarray
+    edge_w: np.ndarray
+    plane_x: np.ndarray
+    plane_y: np.ndarray
+
+    @cached_property
+    def plane_xy(self) -> np.ndarray:
+        return np.column_stack([self.plane_x, self.plane_y])
+
+    def crossings(self, p: int) -> slice:
+        """The crossing points of centre p; for a closed loop without the repeated last one."""
+        stop = int(self.ptr[p + 1]) - (1 if self.closed[p] else 0)
+        return slice(int(self.ptr[p]), stop)
+
+
+def face_twins(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """Face across each edge, for consistently oriented manifold edges; -1 elsewhere.
+
+    Edge k of face f goes from faces[f, k] to faces[f, (k + 1) % 3]. Its twin is the only
+    face holding the reversed half-edge, provided that half-edge and its reverse are
+    both unique. Returns twin faces (m, 3) int64 and the slot of the reversed edge in
+    the twin face (m, 3) int64 (-1 where there is no twin).
+    """
+    start = faces.ravel()
+    end = faces[:, [1, 2, 0]].ravel()
+    key = start * n_vertices + end
+    unique, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    order = np.argsort(key, kind="stable")
+    reverse = end * n_vertices + start
+    pos = np.minimum(np.searchsorted(unique, reverse), len(unique) - 1)
+    ok = (unique[pos] == reverse) & (counts[pos] == 1) & (counts[inverse] == 1)
+    half = np.full(len(key), -1, dtype=np.int64)
+    half[ok] = order[np.searchsorted(key[order], reverse[ok])]
+    twin = np.where(half >= 0, half // 3, -1).reshape(-1, 3)
+    slot = np.where(half >= 0, half % 3, -1).reshape(-1, 3)
+    return twin, slot
+
+
+class _Planes:
+    """Heights d(v) = (x_v - Z_p) . A_p of vertices over the centres' planes.
+
+    Always evaluated as ((x a_x + y a_y) + z a_z) - Z_p . A_p, elementwise, so that a
+    vertex's side of a plane never depends on which step, or which array shape, asked.
+    """
+
+    def __init__(self, vertices: np.ndarray, centres: np.ndarray, axes: np.ndarray):
+        self.x, self.y, self.z = (np.ascontiguousarray(column) for column in vertices.T)
+        self.ax, self.ay, self.az = (np.ascontiguousarray(column) for column in axes.T)
+        self.offset = np.einsum("ij,ij->i", centres, axes)
+
+    def __call__(self, p: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Heights of v[i] over the plane of p[i]; (k,)."""
+        return self.x[v] * self.ax[p] + self.y[v] * self.ay[p] + self.z[v] * self.az[p] - self.offset[p]
+
+    def walker(self, p: np.ndarray) -> np.ndarray:
+        """(k, 4) plane coefficients for :meth:`step`, gathered once per walker."""
+        return np.stack([self.ax[p], self.ay[p], self.az[p], self.offset[p]], axis=1)
+
+    def step(self, coefficients: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """:meth:`__call__` with the coefficients of :meth:`walker`; the same values."""
+        return (self.x[v] * coefficients[:, 0] + self.y[v] * coefficients[:, 1] + self.z[v] * coefficients[:, 2]
+                - coefficients[:, 3])
+
+
+def plane_frames(axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Orthonormal (e1, e2) spanning each plane, e1 x e2 = A; two (n, 3) arrays."""
+    reference = np.eye(3)[np.argmin(np.abs(axes), axis=1)]
+    e1 = np.cross(axes, reference)
+    e1 /= np.linalg.norm(e1, axis=1)[:, None]
+    return e1, np.cross(axes, e1)
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    """A difference of two polar angles (in (-2 pi, 2 pi)) brought to [-pi, pi)."""
+    return np.where(angle >= np.pi, angle - TWO_PI, np.where(angle < -np.pi, angle + TWO_PI, angle))
+
+
+def _ranges(start: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """Concatenation of arange(start[i], start[i] + count[i])."""
+    offset = np.cumsum(count) - count
+    return np.repeat(start - offset, count) + np.arange(int(count.sum()))
+
+
+class _VertexFaces:
+    """Faces around each vertex (CSR)."""
+
+    def __init__(self, faces: np.ndarray, n: int):
+        order = np.argsort(faces.ravel(), kind="stable")
+        self.face = order // 3
+        self.first = np.searchsorted(faces.ravel()[order], np.arange(n + 1))
+
+    def pairs(self, centre: np.ndarray, vertex: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        count = self.first[vertex + 1] - self.first[vertex]
+        return np.repeat(centre, count), self.face[_ranges(self.first[vertex], count)]
+
+
+def _crossing_faces_at(centre, vertex, faces, around, balls, planes):
+    """Lowest-index crossing face (submesh face with vertices on both sides of the
+    plane) at each (centre, vertex) pair; (k,) int64, len(faces) where there is none."""
+    pair, face = around.pairs(np.arange(len(centre)), vertex)
+    who = np.repeat(centre[pair], 3)
+    corner = faces[face].ravel()
+    inside = balls.contains_pairs(who, corner).reshape(-1, 3).all(axis=1)
+    positive = (planes(who, corner) >= 0).reshape(-1, 3)
+    crossing = inside & positive.any(axis=1) & ~positive.all(axis=1)
+    best = np.full(len(centre), len(faces))
+    np.minimum.at(best, pair[crossing], face[crossing])
+    return best
+
+
+def seed_faces(balls, faces, neighbours, vertices, planes) -> np.ndarray:
+    """Seed face of every centre's winding path; (n,) int64, -1 when the ball has none.
+
+    From q = p: while no crossing face has q as a vertex, step to q's ball neighbour of
+    smallest |d| (lowest index on a tie) if that |d| is smaller than |d(q)|. The seed is
+    the lowest-index crossing face at the vertex reached or, where that descent stalls
+    (a local minimum of |d| with no crossing face, seen only when balls cover most of
+    the mesh), the crossing face whose centroid is nearest to x_p.
+    """
+    n, m = balls.n_vertices, len(faces)
+    around = _VertexFaces(faces, n)
+    seed = np.full(n, -1, dtype=np.int64)
+    centre, vertex = np.arange(n), np.arange(n)
+    height = planes(centre, vertex)
+    width = neighbours.shape[1] - 1
+    stalled = []
+    while len(centre):
+        step = neighbours[vertex, 1:].ravel()
+        who = np.repeat(centre, width)
+        ok = step < n
+        ok[ok] = balls.contains_pairs(who[ok], step[ok])
+        h = np.full(len(step), np.inf)
+        h[ok] = planes(who[ok], step[ok])
+        # a crossing face at q needs a ball neighbour on the other side of the plane
+        other_side = ((h >= 0) != np.repeat(height >= 0, width)) & ok
+        check = np.nonzero(other_side.reshape(-1, width).any(axis=1))[0]
+        found = np.zeros(len(centre), dtype=bool)
+        if len(check):
+            best = _crossing_faces_at(centre[check], vertex[check], faces, around, balls, planes)
+            found[check] = best < m
+            seed[centre[check[best < m]]] = best[best < m]
+        h = np.abs(h).reshape(-1, width)
+        low = h.min(axis=1)
+        nearest = np.where(h == low[:, None], step.reshape(-1, width), n).min(axis=1)
+        moves = ~found & (low < np.abs(height))
+        stalled.append(centre[~found & ~moves])
+        centre, vertex = centre[moves], nearest[moves]
+        height = planes(centre, vertex)
+    stalled = np.concatenate(stalled)
+    if len(stalled):
+        seed[stalled] = _nearest_crossing_faces(stalled, faces, balls, vertices, planes)
+    return seed
+
+
+def _nearest_crossing_faces(centre, faces, balls, vertices, planes):
+    """Crossing face whose centroid is nearest to x_p, for each centre p; (k,) int64, -1
+    when the ball has none.
+
+    A crossing face's heights span an interval of at most its longest edge around 0, so
+    only faces whose centroid is that close to the plane are tested. Centres that share
+    a plane (balls that cover a whole component have the same Z and A) share that test.
+    """
+    m = len(faces)
+    corner = vertices[faces]
+    centroid = corner.mean(axis=1)
+    reach = np.linalg.norm(corner - np.roll(corner, 1, axis=1), axis=2).max(axis=1) * (1 + 1e-9)
+    seed = np.full(len(centre), -1, dtype=np.int64)
+    coefficients = np.stack([planes.ax[centre], planes.ay[centre], planes.az[centre], planes.offset[centre]], axis=1)
+    unique, group = np.unique(coefficients, axis=0, return_inverse=True)
+    group = group.ravel()
+    # (plane, face) pairs near the plane, a chunk of planes at a time
+    chunk = max(1, 2**21 // m)
+    pair_plane, pair_face = [], []
+    for start in range(0, len(unique), chunk):
+        plane = unique[start:start + chunk]
+        near = np.abs(centroid @ plane[:, :3].T - plane[:, 3])
+        face, j = np.nonzero(near <= reach[:, None])
+        pair_plane.append(j + start)
+        pair_face.append(face)
+    pair_plane, pair_face = np.concatenate(pair_plane), np.concatenate(pair_face)
+    # crossing the plane (same heights as the walk: one representative centre per plane)
+    representative = np.zeros(len(unique), dtype=np.int64)
+    representative[group[::-1]] = centre[::-1]
+    who = np.repeat(representative[pair_plane], 3)
+    positive = (planes(who, faces[pair_face].ravel()) >= 0).reshape(-1, 3)
+    crossing = positive.any(axis=1) & ~positive.all(axis=1)
+    pair_plane, pair_face = pair_plane[crossing], pair_face[crossing]
+    # every centre with every crossing face of its plane, kept where the face is in its ball
+    order = np.argsort(pair_plane, kind="stable")
+    pair_plane, pair_face = pair_plane[order], pair_face[order]
+    start_of = np.searchsorted(pair_plane, np.arange(len(unique)))
+    count_of = np.searchsorted(pair_plane, np.arange(len(unique)), side="right") - start_of
+    counts = count_of[group]
+    j = np.repeat(np.arange(len(centre)), counts)
+    offset = np.cumsum(counts) - counts
+    face = pair_face[np.repeat(start_of[group] - offset, counts) + np.arange(int(counts.sum()))]
+    inside = balls.contains_pairs(np.repeat(centre[j], 3), faces[face].ravel()).reshape(-1, 3).all(axis=1)
+    face, j = face[inside], j[inside]
+    gap = ((centroid[face] - vertices[centre[j]]) ** 2).sum(axis=1)
+    order = np.lexsort((face, gap, j))
+    first = order[np.concatenate([[True], j[order][1:] != j[order][:-1]])] if len(order) else order
+    seed[j[first]] = face[first]
+    return seed
+
+
+def winding_paths(vertices, faces, twins, slots, balls, neighbours, centres, axes):
+    """Walk every centre's winding path from its seed face along the plane, both ways.
+
+    All walkers (two per centre: forward across entry edges, backward across exit edges)
+    advance one face per numpy step; a step only decides the next crossing edge, and the
+    crossing points, turns and path vertices are computed afterwards in one pass.
+    Returns a :class:`WindingPaths`.
+    """
+    n = len(vertices)
+    planes = _Planes(vertices, centres, axes)
+    seed = seed_faces(balls, faces, neighbours, vertices, planes)
+    p = np.nonzero(seed >= 0)[0]
+    corner = faces[seed[p]]
+    d = planes(np.repeat(p, 3), corner.ravel()).reshape(-1, 3)
+    positive = d >= 0
+    after = np.roll(positive, -1, axis=1)
+    rows = np.arange(len(p))
+    exit_k = np.argmax(positive & ~after, axis=1)    # + to -: where the seed's link starts
+    entry_k = np.argmax(~positive & after, axis=1)   # - to +: where it ends
+    # the seed's two crossing edges, then one walker per centre and direction (1 = forward)
+    k = np.concatenate([exit_k, entry_k])
+    both = np.concatenate([rows, rows])
+    u, w = corner[both, k], corner[both, (k + 1) % 3]
+    d_u, d_w = d[both, k], d[both, (k + 1) % 3]
+    who = p[both]
+    forward = np.repeat([0, 1], len(p))
+    seed_edges = (who, u, w, d_u, d_w)
+    row, col, shift = balls.membership_keys(who)
+    state = np.stack([who, seed[who], k, u, w, row, col, shift, forward], axis=1)
+    heights = np.stack([d_u, d_w], axis=1)
+    closed = np.zeros(n, dtype=bool)
+    # The two walkers of a closed loop meet half way round: forward's next face is where
+    # backward stands (or both want the same face, and backward yields).
+    current = np.full((2, n), -1)
+    current[:, p] = seed[p]
+    wanted = np.full((2, n), -1)
+    plane = planes.walker(who)
+    twin_code = np.where(twins >= 0, twins * 3 + slots, -1).ravel()
+    face_flat = faces.ravel()
+    records, step = [], 0
+    while len(state):
+        who, direction = state[:, 0], state[:, 8]
+        code = twin_code[state[:, 1] * 3 + state[:, 2]]
+        nxt, j = code // 3, code % 3
+        wanted[direction, who] = nxt
+        meet = (nxt == current[1 - direction, who]) | ((direction == 0) & (nxt == wanted[1, who]))
+        wanted[direction, who] = -1
+        closed[who[meet & (code >= 0)]] = True
+        third = face_flat[np.maximum(code - j + (j + 2) % 3, 0)]
+        go = (code >= 0) & ~meet & balls.contains_keyed(state[:, 5], state[:, 6], state[:, 7], third)
+        if not go.all():
+            state, heights, plane, nxt, j, third = state[go], heights[go], plane[go], nxt[go], j[go], third[go]
+            if not len(state):
+                break
+            who, direction = state[:, 0], state[:, 8]
+        current[direction, who] = nxt
+        d_t = planes.step(plane, third)
+        # the face's next crossing edge is (u, third) when third is on w's side, else (third, w)
+        same = (d_t >= 0) == (heights[:, 1] >= 0)
+        state[:, 1] = nxt
+        state[:, 2] = np.where(same, j + 1, j + 2) % 3
+        state[:, 3] = np.where(same, state[:, 3], third)
+        state[:, 4] = np.where(same, third, state[:, 4])
+        heights = np.stack([np.where(same, heights[:, 0], d_t), np.where(same, d_t, heights[:, 1])], axis=1)
+        records.append((state[:, [0, 8, 3, 4]], heights, step))
+        step += 1
+
+    # path order per centre: backward edges (last first), the seed's exit and entry edges, forward edges
+    if records:
+        ints = np.concatenate([r[0] for r in records])
+        hts = np.concatenate([r[1] for r in records])
+        steps = np.concatenate([np.full(len(r[0]), r[2]) for r in records])
+    else:
+        ints, hts, steps = np.zeros((0, 4), dtype=np.int64), np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
+    r_who, r_forward = ints[:, 0], ints[:, 1] == 1
+    n_back = np.bincount(r_who[~r_forward], minlength=n)
+    length = n_back + np.bincount(r_who[r_forward], minlength=n)
+    length[p] += 2
+    ptr = np.concatenate([[0], np.cumsum(length)])
+    s_who, s_u, s_w, s_du, s_dw = seed_edges
+    owner = np.concatenate([r_who, s_who])
+    edge_u, edge_w = np.concatenate([ints[:, 2], s_u]), np.concatenate([ints[:, 3], s_w])
+    d_u, d_w = np.concatenate([hts[:, 0], s_du]), np.concatenate([hts[:, 1], s_dw])
+    place = np.concatenate([np.where(r_forward, n_back[r_who] + 2 + steps, n_back[r_who] - 1 - steps),
+                            n_back[s_who] + np.repeat([0, 1], len(p))])
+    # a closed loop's first and last edges are the edge where its walkers met; start it at
+    # the seed's exit edge instead (rotate by n_back; the last place repeats the first)
+    size = length[owner]
+    rotate = closed[owner] & (place < size - 1)
+    place[rotate] = (place[rotate] - n_back[owner[rotate]]) % (size[rotate] - 1)
+    place += ptr[owner]
+
+    # crossing point x_u + t (x_w - x_u): polar angle in its plane, and the edge's end
+    # nearer to the plane (the path vertex)
+    gap = d_u - d_w
+    t = np.clip(np.divide(d_u, gap, out=np.full_like(gap, 0.5), where=gap != 0), 0.0, 1.0)
+    e1, e2 = plane_frames(axes)
+    along = [np.zeros(len(owner)), np.zeros(len(owner))]
+    for axis, x in enumerate((planes.x, planes.y, planes.z)):
+        q = x[edge_u] + t * (x[edge_w] - x[edge_u]) - np.ascontiguousarray(centres[:, axis])[owner]
+        along[0] += q * np.ascontiguousarray(e1[:, axis])[owner]
+        along[1] += q * np.ascontiguousarray(e2[:, axis])[owner]
+    abs_u, abs_w = np.abs(d_u), np.abs(d_w)
+    total = int(ptr[-1])
+    theta, path = np.empty(total), np.empty(total, dtype=np.int64)
+    cross_u, cross_w = np.empty(total, dtype=np.int64), np.empty(total, dtype=np.int64)
+    plane_x, plane_y = np.empty(total), np.empty(total)
+    theta[place] = np.arctan2(along[1], along[0])
+    path[place] = np.where((abs_w < abs_u) | ((abs_w == abs_u) & (edge_w < edge_u)), edge_w, edge_u)
+    cross_u[place], cross_w[place] = edge_u, edge_w
+    plane_x[place], plane_y[place] = along
+    loops = np.nonzero(closed)[0]
+    last, first = ptr[loops + 1] - 1, ptr[loops]
+    theta[last], path[last], cross_u[last], cross_w[last], plane_x[last], plane_y[last] = (
+        theta[first], path[first], cross_u[first], cross_w[first], plane_x[first], plane_y[first])
+
+    # swept: the turns between consecutive crossing points of each path
+    owner = np.repeat(np.arange(n), length)
+    link = np.nonzero(owner[1:] == owner[:-1])[0]
+    sweep = np.bincount(owner[link], weights=_wrap(theta[link + 1] - theta[link]), minlength=n)
+    swept = np.minimum(np.abs(sweep), TWO_PI)
+    perimeter = np.bincount(owner[link], weights=np.hypot(plane_x[link + 1] - plane_x[link],
+                                                          plane_y[link + 1] - plane_y[link]), minlength=n)
+    endpoints = np.full(n, np.pi)
+    is_open = p[~closed[p]]
+    endpoints[is_open] = TWO_PI - np.abs(_wrap(theta[ptr[is_open + 1] - 1] - theta[ptr[is_open]]))
+    endpoints[closed] = TWO_PI
+    paper = _vertex_endpoint_winding(vertices, centres, axes, ptr, path)
+    return WindingPaths(endpoints=endpoints, swept=swept, paper=paper, closed=closed, perimeter=perimeter,
+                        ptr=ptr, vertex=path, edge_u=cross_u, edge_w=cross_w, plane_x=plane_x, plane_y=plane_y)
+
+
+def _vertex_endpoint_winding(vertices, centres, axes, ptr, path) -> np.ndarray:
+    """The paper-literal W: 2 pi - the angle at Z between the projected first and last
+    distinct *vertices* of the edge path (closed or not); pi with fewer than two.
+    (n,) float64."""
+    n = len(centres)
+    owner = np.repeat(np.arange(n), np.diff(ptr))
+    first_vertex = np.full(n, -1, dtype=np.int64)
+    has = np.diff(ptr) > 0
+    first_vertex[has] = path[ptr[:-1][has]]
+    # the last entry of each path that differs from its first vertex (a closed path ends
+    # on its first vertex, and consecutive entries may repeat)
+    position = np.where(path != first_vertex[owner], np.arange(len(path)), -1)
+    last_index = np.full(n, -1, dtype=np.int64)
+    if has.any():
+        last_index[has] = np.maximum.reduceat(position, ptr[:-1][has])
+    ok = last_index >= 0
+    out = np.full(n, np.pi)
+    if ok.any():
+        e1, e2 = plane_frames(axes[ok])
+        a = vertices[first_vertex[ok]] - centres[ok]
+        b = vertices[path[last_index[ok]]] - centres[ok]
+        angle_a = np.arctan2(np.einsum("ij,ij->i", a, e2), np.einsum("ij,ij->i", a, e1))
+        angle_b = np.arctan2(np.einsum("ij,ij->i", b, e2), np.einsum("ij,ij->i", b, e1))
+        out[ok] = TWO_PI - np.abs(_wrap(angle_b - angle_a))
+    return out

@@ -1,0 +1,247 @@
+"""geocage.ranking through stages.scores.score_mesh: the holdable ranking against the paper's.
+
+Synthetic meshes with known answers: a thin appendage and a tiny handle (rings that must
+not count as closed), a torus (handle rings that must), a dumbbell against a cone (slip
+margins), a cup (its inner floor is not a place to grasp), and vertex permutations.
+"""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
+
+from geocage import ranking
+from geocage.geodesic import mesh_graph
+from stages.scores import TWO_PI, score_mesh
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
+    return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
+
+
+def _remeshed(mesh: trimesh.Trimesh, target: int) -> tuple[np.ndarray, np.ndarray]:
+    """Isotropic remesh (gpytoolbox, as the pipeline does) to about ``target`` vertices."""
+    import gpytoolbox
+
+    length = np.sqrt(2 * mesh.area / (np.sqrt(3) * target))
+    v, f = gpytoolbox.remesh_botsch(np.asarray(mesh.vertices), np.asarray(mesh.faces, dtype=np.int32), 10,
+                                    length, True)
+    return np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64)
+
+
+@functools.lru_cache(maxsize=None)
+def spiked_sphere():
+    """A unit sphere with a thin, tilted triangular spike: rings about one mean edge round."""
+    spike = trimesh.creation.cylinder(radius=0.03, height=0.8, sections=3)
+    spike.apply_translation([0, 0, 1.2])
+    spike.apply_transform(trimesh.transformations.rotation_matrix(0.6, [1, 0, 0]))
+    return _arrays(trimesh.boolean.union([trimesh.creation.icosphere(3), spike], engine="manifold"))
+
+
+@functools.lru_cache(maxsize=None)
+def arched_sphere():
+    """A unit sphere with a tiny arch on top (genus 1): the handle noise grows on thin parts."""
+    arch = trimesh.creation.torus(0.12, 0.025, major_sections=24, minor_sections=4)
+    arch.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
+    arch.apply_translation([0, 0, 1.0])
+    mesh = trimesh.boolean.union([trimesh.creation.icosphere(3), arch], engine="manifold")
+    assert mesh.euler_number == 0
+    return _arrays(mesh)
+
+
+@functools.lru_cache(maxsize=None)
+def dumbbell():
+    """Balls of radius 0.35 at x = +-0.7 on a bar of radius 0.12 (the project's dumbbells), remeshed."""
+    return _remeshed(trimesh.load(ROOT / "data" / "raw" / "dumbbells.ply"), 1500)
+
+
+@functools.lru_cache(maxsize=None)
+def cone():
+    """A cone of base radius 0.5 and height 1.5 (tip up), remeshed."""
+    return _remeshed(trimesh.creation.cone(radius=0.5, height=1.5, sections=48), 1200)
+
+
+@functools.lru_cache(maxsize=None)
+def cup():
+    """The project's cup, bounding radius 1 (its frame: floor inside at z = 0.08 before scaling), remeshed."""
+    mesh = trimesh.load(ROOT / "data" / "raw" / "cup.ply")
+    centre, radius = trimesh.nsphere.minimum_nsphere(mesh.vertices)
+    mesh.apply_translation(-centre)
+    mesh.apply_scale(1.0 / radius)
+    v, f = _remeshed(mesh, 1000)
+    return v, f, centre, radius
+
+
+@functools.lru_cache(maxsize=None)
+def noisy_ellipsoid():
+    v, f = _arrays(trimesh.creation.icosphere(3))
+    rng = np.random.default_rng(11)
+    return v * [1.0, 0.7, 0.5] + rng.uniform(-0.01, 0.01, v.shape), f
+
+
+def _short_loops_not_round_z(result):
+    paths = result._paths
+    return np.nonzero(paths.closed & (paths.perimeter < 4 * result.mean_edge_length)
+                      & (paths.swept < TWO_PI - ranking.WIND_TOL))[0]
+
+
+# ----------------------------------------------------------------------------- closed rings
+
+@pytest.mark.parametrize("mesh, radius, separating", [(spiked_sphere, 0.8, True), (arched_sphere, 0.8, False)],
+                         ids=["thin-appendage", "tiny-handle"])
+def test_short_loops_that_do_not_go_round_z_do_not_count_as_closed(mesh, radius, separating):
+    vertices, faces = mesh()
+    paper = score_mesh(vertices, faces, radius, ranking="paper")
+    holdable = score_mesh(vertices, faces, radius)
+    loops = _short_loops_not_round_z(holdable)
+    assert len(loops) >= 4
+    assert (holdable._paths.perimeter[loops] < 1.5 * holdable.mean_edge_length).all()  # about one edge round
+    assert (paper.winding[loops] == TWO_PI).all()  # the paper counts every closed piece as a full winding
+    assert np.array_equal(holdable.winding[loops], holdable.winding_swept[loops])
+    assert (holdable.winding[loops] < 1e-6).all()
+    assert (holdable.closed_non_separating[loops] == (not separating)).all()
+    # every ring that does go round Z, or is long, keeps its 2 pi
+    others = holdable._paths.closed & ~np.isin(np.arange(len(vertices)), loops)
+    assert (holdable.winding[others] == TWO_PI).all()
+
+
+def test_a_torus_handle_ring_counts_as_closed():
+    vertices, faces = _arrays(trimesh.creation.torus(0.7, 0.3, major_sections=24, minor_sections=12))
+    result = score_mesh(vertices, faces, 1.6)
+    rings = np.nonzero(result._paths.closed)[0]
+    assert len(rings) > 100
+    # rings round the tube: they do not go round Z (the ball's centre lies off the tube) ...
+    assert (result.winding_swept[rings] < 1e-6).all()
+    # ... but they are handles, non-separating and 2 pi 0.3 round: full windings
+    assert result.closed_non_separating[rings].all()
+    assert (result._paths.perimeter[rings] > 4 * result.mean_edge_length).all()
+    assert (result.winding[rings] == TWO_PI).all()
+    assert result.best_circle(1)[0] in rings and np.isinf(result.slip_margin(int(result.best_circle(1)[0])))
+
+
+@pytest.mark.parametrize("mesh, genus", [
+    (lambda: _arrays(trimesh.creation.icosphere(2)), 0),
+    (lambda: _arrays(trimesh.creation.torus(0.7, 0.3, major_sections=24, minor_sections=12)), 1),
+    (arched_sphere, 1),
+    (lambda: _arrays(trimesh.creation.cylinder(0.3, 1.0, sections=24)), 0),
+], ids=["sphere", "torus", "arched-sphere", "cylinder"])
+def test_cut_parity_agrees_with_connected_components(mesh, genus):
+    """The homology test of separation against cutting the vertex graph along each ring."""
+    vertices, faces = mesh()
+    graph = mesh_graph(vertices, faces)
+    parity = ranking.CutParity(len(vertices), faces, graph.edges)
+    assert parity.valid and parity.generators == 2 * genus
+    for radius in (0.5, 1.0, 1.6):
+        result = score_mesh(vertices, faces, radius)
+        paths = result._paths
+        use = np.repeat(paths.closed, np.diff(paths.ptr))
+        use[paths.ptr[1:][paths.closed] - 1] = False
+        fast = parity.non_separating(paths.ptr, paths.edge_u, paths.edge_w, use)
+        n = len(vertices)
+        for p in np.nonzero(paths.closed)[0][::7]:
+            part = paths.crossings(p)
+            cut = np.minimum(paths.edge_u[part], paths.edge_w[part]) * n + np.maximum(paths.edge_u[part],
+                                                                                      paths.edge_w[part])
+            kept = graph.edges[~np.isin(graph.edges[:, 0] * n + graph.edges[:, 1], cut)]
+            _, label = connected_components(csr_matrix((np.ones(len(kept)), (kept[:, 0], kept[:, 1])),
+                                                       shape=(n, n)), directed=False)
+            assert fast[p] == (label[paths.edge_u[part][0]] == label[paths.edge_w[part][0]]), (radius, p)
+            if not fast[p]:  # the tree-parity sides are the two components
+                side = parity.sides(np.zeros(part.stop - part.start, dtype=np.int64), paths.edge_u[part],
+                                    paths.edge_w[part], 1)[0]
+                same = label == label[paths.edge_u[part][0]]
+                touched = same | (label == label[paths.edge_w[part][0]])
+                assert (side[touched] == side[paths.edge_u[part][0]]).tolist() == same[touched].tolist()
+
+
+# ----------------------------------------------------------------------------- slip margin
+
+def test_a_dumbbell_bar_ring_has_a_larger_slip_margin_than_a_ring_at_a_cone_tip():
+    vertices, faces = dumbbell()
+    result = score_mesh(vertices, faces, 0.5)  # a ball on the bar wraps it (circumference 0.75)
+    bar = np.nonzero((np.abs(vertices[:, 0]) < 0.1) & result._paths.closed
+                     & (result.winding_swept > TWO_PI - 1e-6))[0]
+    assert len(bar) > 10
+    margins = np.array([result.slip_margin(int(p)) for p in bar])
+    # the end balls (radius 0.35) must pass the ring round the bar (radius 0.12)
+    assert margins.min() > 0.15 and margins.max() < 0.4
+
+    vertices, faces = cone()
+    result = score_mesh(vertices, faces, 0.5)
+    tip = np.nonzero((vertices[:, 2] > 0.7) & result._paths.closed & (result.winding_swept > TWO_PI - 1e-6))[0]
+    assert len(tip) >= 5
+    margins = np.array([result.slip_margin(int(p)) for p in tip])
+    # the tip slides out of any ring near it (up to the sagitta of the ring's chords)
+    assert margins.max() < 0.03
+
+
+def test_lazy_circle_ranking_equals_the_exhaustive_sort():
+    vertices, faces = dumbbell()
+    result = score_mesh(vertices, faces, 0.3)
+    n = len(vertices)
+    margins = np.array([result.slip_margin(p) for p in range(n)])
+    height = np.abs(np.einsum("ij,ij->i", vertices - result.centres, result.axes))
+    key = lambda values: np.where(np.isfinite(values), np.rint(np.nan_to_num(values, posinf=0) / 1e-9),  # noqa
+                                  np.inf)
+    expected = np.lexsort((np.arange(n), key(height), -key(margins), -np.rint(result.winding / 1e-9)))
+    for top in (1, 5, 40):
+        fresh = score_mesh(vertices, faces, 0.3)
+        assert np.array_equal(fresh.best_circle(top), expected[:top]), top
+
+
+# ----------------------------------------------------------------------------- S2
+
+def test_the_cup_inner_floor_is_excluded_for_sphere_caging():
+    vertices, faces, centre, radius = cup()
+    floor_z = (0.08 - centre[2]) / radius
+    result = score_mesh(vertices, faces, np.pi / 4)
+    up = result.normals[:, 2] > 0.95
+    horizontal = np.hypot(vertices[:, 0] - (-centre[0] / radius), vertices[:, 1] - (-centre[1] / radius))
+    inner_floor = up & (np.abs(vertices[:, 2] - floor_z) < 0.02) & (horizontal < 0.25 / radius)
+    outer_bottom = (result.normals[:, 2] < -0.95) & (np.abs(vertices[:, 2] + centre[2] / radius) < 0.02)
+    assert inner_floor.sum() > 10 and outer_bottom.sum() > 10
+    assert result.bends_toward_hand[inner_floor].all()
+    assert not result.bends_toward_hand[outer_bottom].any()
+    best = result.best_sphere(5)
+    assert not inner_floor[best].any()
+    paper = score_mesh(vertices, faces, np.pi / 4, ranking="paper")
+    assert not paper.bends_toward_hand[paper.best_sphere(1)].any() or inner_floor[paper.best_sphere(1)].any()
+
+
+def test_sphere_ties_are_broken_by_the_half_radius_score():
+    vertices, faces = noisy_ellipsoid()
+    result = score_mesh(vertices, faces, 4.0)  # every ball is the whole ellipsoid: S = 4 pi for all
+    assert np.abs(result.sphere_score - 4 * np.pi).max() < 1e-9
+    best = result.best_sphere(3)
+    half = np.array([result.half_radius_sphere_score(int(p)) for p in range(len(vertices))])
+    eligible = result.sphere_eligible()
+    assert best[0] == np.nonzero(eligible)[0][np.argmax(half[eligible])]
+    assert half[best[0]] >= half[best[1]] >= half[best[2]]
+    assert score_mesh(vertices, faces, 4.0, ranking="paper").best_sphere(1)[0] == np.nonzero(~result.concave)[0][0]
+
+
+# ----------------------------------------------------------------------------- invariance
+
+@pytest.mark.parametrize("radius", [0.6, 1.2, 4.0])
+def test_holdable_choices_do_not_depend_on_vertex_order(radius):
+    vertices, faces = noisy_ellipsoid()
+    rng = np.random.default_rng(5)
+    perm = rng.permutation(len(vertices))  # new vertex i is old vertex perm[i]
+    inverse = np.argsort(perm)
+    permuted = score_mesh(vertices[perm], inverse[faces], radius)
+    original = score_mesh(vertices, faces, radius)
+    assert perm[permuted.best_sphere(1)[0]] == original.best_sphere(1)[0]
+    assert perm[permuted.best_circle(1)[0]] == original.best_circle(1)[0]
+    # and the paper's ranking does depend on it where scores tie
+    if radius == 4.0:
+        paper, paper_permuted = (score_mesh(v, f, radius, ranking="paper")
+                                 for v, f in ((vertices, faces), (vertices[perm], inverse[faces])))
+        assert perm[paper_permuted.best_sphere(1)[0]] != paper.best_sphere(1)[0]
