@@ -1,6 +1,6 @@
-"""Time stages.scores.score_mesh on the remeshed bunny, beside a naive reference.
+"""Time stages.scores.score_mesh on the remeshed bunny, beside a naive reference and the code before.
 
-    python benchmarks/bench_scores.py [--runs 7] [--large 20000] [--no-naive]
+    python benchmarks/bench_scores.py [--runs 7] [--large 20000] [--no-naive] [--baseline COMMIT]
 
 The Stanford bunny shipped with pymeshlab, normalised to bounding-sphere radius 1 and
 remeshed with gpytoolbox.remesh_botsch to ~1,000 and ~20,000 vertices. score_mesh
@@ -8,7 +8,15 @@ remeshed with gpytoolbox.remesh_botsch to ~1,000 and ~20,000 vertices. score_mes
 (1, 3, 4, 8) on the small mesh and s = 8 on the large one (median of --runs). The naive
 reference is what a first implementation would do: one networkx Dijkstra per vertex
 and Python loops over each ball's faces; it is run once per scale on the small mesh,
-checked against score_mesh, and reported as a ratio. Writes
+checked against score_mesh (``ranking="paper", hop_distance="edges"``, the same
+definitions), and reported as a ratio.
+
+Each case is timed as the scores stage uses it, both rankings in the same run, and beside
+the score_mesh of ``--baseline`` (default: the commit before the holdable ranking,
+loaded from git history into a temporary folder; it ranked eagerly inside score_mesh):
+``paper`` (score_mesh and both rankings' first ``top``), ``holdable`` choice (score_mesh
+and the best S2 and S1 centre: what the grasp uses) and ``holdable`` top (the first
+``top`` of both, which the stage keeps and draws). Writes
 benchmarks/results/bench_scores.csv and prints the machine and its load.
 """
 
@@ -40,6 +48,29 @@ SCALE_LARGE = 8
 TARGET_SMALL_S = 0.050   # seconds, 1,000 vertices, every scale
 TARGET_LARGE_S = 2.0     # seconds, 20,000 vertices, s = 8
 RESULTS = ROOT / "benchmarks" / "results" / "bench_scores.csv"
+BASELINE = "25c28ba"  # the last commit with the paper's ranking only
+TOP = 5               # params.yaml scores.top
+
+
+def baseline_score_mesh(commit: str):
+    """score_mesh of an earlier commit (its stages/scores.py and geocage/geodesic.py from git), or None."""
+    import importlib.util
+    import subprocess
+    import tempfile
+
+    folder = Path(tempfile.mkdtemp(prefix="geocage_baseline_"))
+    try:
+        for source, name in (("geocage/geodesic.py", "baseline_geodesic.py"), ("stages/scores.py", "baseline_scores.py")):
+            text = subprocess.run(["git", "-C", str(ROOT), "show", f"{commit}:{source}"], check=True,
+                                  capture_output=True, text=True).stdout
+            (folder / name).write_text(text.replace("from geocage.geodesic import", "from baseline_geodesic import"))
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    sys.path.insert(0, str(folder))
+    spec = importlib.util.spec_from_file_location("baseline_scores", folder / "baseline_scores.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.score_mesh
 
 
 def remeshed_bunny(target: int) -> tuple[np.ndarray, np.ndarray]:
@@ -165,44 +196,71 @@ def main(argv=None) -> int:
     parser.add_argument("--small", type=int, default=1000, help="vertices of the small remesh")
     parser.add_argument("--large", type=int, default=20000, help="vertices of the large remesh (0 = skip)")
     parser.add_argument("--no-naive", action="store_true", help="skip the naive reference")
+    parser.add_argument("--baseline", default=BASELINE, help="commit whose score_mesh is timed beside")
     args = parser.parse_args(argv)
 
     print(f"machine: {machine()}")
     print(f"load average at start: {load_average()}")
+    baseline = baseline_score_mesh(args.baseline) if args.baseline else None
     meshes = {"bunny-small": remeshed_bunny(args.small)}
     if args.large:
         meshes["bunny-large"] = remeshed_bunny(args.large)
+
+    def paper(v, f, r):
+        result = score_mesh(v, f, r, ranking="paper")
+        return result, result.best_sphere(TOP), result.best_circle(TOP)
+
+    def holdable(n):
+        def run(v, f, r):
+            result = score_mesh(v, f, r)
+            return result, result.best_sphere(n), result.best_circle(n)
+        return run
+
+    variants = {"paper": paper, "holdable-choice": holdable(1), "holdable-top": holdable(TOP)}
+    if baseline is not None:
+        variants = {"baseline": lambda v, f, r: (baseline(v, f, r),), **variants}
     rows = []
-    header = (f"{'mesh':<12} {'n':>6} {'s':>3} {'ball':>7} {'median ms':>10} {'min ms':>8} {'cpu ms':>8} "
-              f"{'target ms':>9} {'ok':>3} {'naive s':>8} {'speed-up':>8}")
-    print(header)
+    print(f"{'mesh':<12} {'n':>6} {'s':>3} " + " ".join(f"{name:>16}" for name in variants)
+          + f" {'target':>7} {'naive s':>8}")
     cases = [("bunny-small", s) for s in SCALES_SMALL] + ([("bunny-large", SCALE_LARGE)] if args.large else [])
     for name, scale in cases:
         vertices, faces = meshes[name]
         radius = np.pi / scale
-        score_mesh(vertices, faces, radius)  # warm-up (imports, caches)
-        median, best, cpu, result = timed(lambda: score_mesh(vertices, faces, radius), args.runs)
         target = TARGET_SMALL_S if name == "bunny-small" else TARGET_LARGE_S
+        times = {}
+        for variant, function in variants.items():
+            function(vertices, faces, radius)  # warm-up (imports, caches)
+            median, best, cpu, _ = timed(lambda: function(vertices, faces, radius), args.runs)
+            times[variant] = (median, best, cpu)
         naive_s, agree = None, None
         if name == "bunny-small" and not args.no_naive:
+            reference = score_mesh(vertices, faces, radius, ranking="paper", hop_distance="edges")
             naive_s, _, _, (sphere, winding) = timed(lambda: naive_scores(vertices, faces, radius), 1)
-            agree = (float(np.abs(sphere - result.sphere_score).max()),
-                     float(np.mean(np.abs(winding - result.winding) < 1e-9)))
-        row = {
-            "mesh": name, "vertices": len(vertices), "faces": len(faces), "scale": scale, "radius": radius,
-            "geodesic": "hops", "winding": "endpoints", "mean_ball_size": float(result.ball_sizes.mean()),
-            "runs": args.runs, "median_s": median, "min_s": best, "cpu_median_s": cpu, "target_s": target,
-            "meets_target": median < target, "naive_s": naive_s,
-            "speedup_vs_naive": (naive_s / median) if naive_s else None,
-            "naive_max_sphere_diff": agree[0] if agree else None,
-            "naive_winding_agree_fraction": agree[1] if agree else None,
-            "load_average": load_average(), "machine": machine(),
-        }
-        rows.append(row)
-        naive_text = f"{naive_s:8.2f} {naive_s / median:7.0f}x" if naive_s else f"{'-':>8} {'-':>8}"
-        print(f"{name:<12} {len(vertices):>6} {scale:>3} {row['mean_ball_size']:>7.0f} {median * 1e3:>10.1f} "
-              f"{best * 1e3:>8.1f} {cpu * 1e3:>8.1f} {target * 1e3:>9.0f} {'yes' if row['meets_target'] else 'NO':>3} "
-              f"{naive_text}" + (f"  naive: max|dS| {agree[0]:.1e}, W equal on {agree[1]:.1%}" if agree else ""))
+            agree = (float(np.abs(sphere - reference.sphere_score).max()),
+                     float(np.mean(np.abs(winding - reference.winding) < 1e-9)))
+        result = score_mesh(vertices, faces, radius)
+        for variant, (median, best, cpu) in times.items():
+            base = times.get("baseline", (None,))[0]
+            rows.append({
+                "mesh": name, "vertices": len(vertices), "faces": len(faces), "scale": scale, "radius": radius,
+                "variant": variant, "mean_ball_size": float(result.ball_sizes.mean()), "runs": args.runs,
+                "median_s": median, "min_s": best, "cpu_median_s": cpu,
+                "ratio_to_baseline": (median / base) if base else None, "target_s": target,
+                "meets_target": median < target, "naive_s": naive_s,
+                "speedup_vs_naive": (naive_s / median) if naive_s else None,
+                "naive_max_sphere_diff": agree[0] if agree else None,
+                "naive_winding_agree_fraction": agree[1] if agree else None,
+                "load_average": load_average(), "machine": machine(),
+            })
+        base = times.get("baseline", (None,))[0]
+        cells = []
+        for variant, (median, _, _) in times.items():
+            ratio = f" ({median / base:.2f}x)" if base and variant != "baseline" else ""
+            cells.append(f"{median * 1e3:>7.1f} ms{ratio:>8}")
+        naive_text = f"{naive_s:8.2f}" if naive_s else f"{'-':>8}"
+        print(f"{name:<12} {len(vertices):>6} {scale:>3} " + " ".join(f"{c:>16}" for c in cells)
+              + f" {target * 1e3:>5.0f}ms {naive_text}"
+              + (f"  naive: max|dS| {agree[0]:.1e}, W equal on {agree[1]:.1%}" if agree else ""))
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     with open(RESULTS, "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(rows[0]))

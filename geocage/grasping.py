@@ -16,8 +16,10 @@ through p, is what this project did before and what the paper's first sentence s
 
 * Approach line.  S2: through the ball's centre of mass Z_r(p), along the outward
   surface normal n at p (at scale 1, where a ball covers the object, Z is the object's
-  centre and the hand comes down on the middle of the object). S1: through Z_r(p), along
-  n projected onto the ring's plane Pi (normal A_r(p)), so the approach stays in Pi.
+  centre and the hand comes down on the middle of the object). S1: through the centre
+  of the ring P_r(p) (the mean of its crossing points, on Pi; Z_r(p) for an open path,
+  and a ring round a handle is not centred on Z), along n projected onto the ring's
+  plane Pi (normal A_r(p)), so the approach stays in Pi.
 * Hand frame (geocage.hands): z = -d (the palm faces the object, d the approach
   direction), x = A x d / |A x d| (the stretched fingers across the ball's major axis;
   for S1 the fingers then close in the hand's x-z plane, which is Pi: the finger plane
@@ -136,13 +138,13 @@ class Placement:
 
 
 def place_on_ball(cage: str, point: np.ndarray, normal: np.ndarray, axis: np.ndarray | None,
-                  ball_centre: np.ndarray | None, placement: str = "ball") -> Placement:
+                  line_centre: np.ndarray | None, placement: str = "ball") -> Placement:
     """The approach line of the module doc. ``placement="point"``: through the grasp point
-    along its normal (this project before). point, normal, axis, ball_centre : (3,) float."""
+    along its normal (this project before). point, normal, axis, line_centre : (3,) float."""
     if placement not in PLACEMENTS:
         raise ValueError(f"placement must be one of {PLACEMENTS}, got {placement!r}")
     n = normal / np.linalg.norm(normal)
-    if placement == "point" or ball_centre is None:
+    if placement == "point" or line_centre is None:
         return Placement(np.asarray(point, dtype=np.float64), n, axis)
     direction = n
     if cage == "S1" and axis is not None:
@@ -150,7 +152,7 @@ def place_on_ball(cage: str, point: np.ndarray, normal: np.ndarray, axis: np.nda
         in_plane = n - np.dot(n, a) * a
         if np.linalg.norm(in_plane) > 1e-6:
             direction = in_plane / np.linalg.norm(in_plane)
-    return Placement(np.asarray(ball_centre, dtype=np.float64), direction, axis)
+    return Placement(np.asarray(line_centre, dtype=np.float64), direction, axis)
 
 
 def _check_vector(value, name: str) -> np.ndarray:
@@ -176,7 +178,7 @@ def _check_options(cage, spec, metres_per_unit, finger_length, approach_distance
 
 def synthesize_hand_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand_name: str,
                           point: np.ndarray, normal: np.ndarray, axis: np.ndarray | None,
-                          cage: str, metres_per_unit: float, *, ball_centre: np.ndarray | None = None,
+                          cage: str, metres_per_unit: float, *, line_centre: np.ndarray | None = None,
                           finger_length: float = 0.155, approach_distance: float = 0.5,
                           palm_clearance: float = 0.05, approach_tolerance: float = 0.1,
                           max_approach_iterations: int = 400, close_threshold: float = 0.01,
@@ -202,9 +204,10 @@ def synthesize_hand_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand_n
         Selects the preshape; must be one of the hand's cages.
     metres_per_unit : float
         metres = object units x metres_per_unit (s F_l / pi at scale s).
-    ball_centre : (3,) float, optional
-        Z_r(p), object units; the approach line passes through it (``placement="ball"``).
-        Without it the line passes through p.
+    line_centre : (3,) float, optional
+        The point the approach line passes through (``placement="ball"``), object units:
+        Z_r(p) for S2, the ring's centre for S1 (Z_r(p) for an open path). Without it the
+        line passes through p.
     finger_length : float
         F_l, metres; the hand's size.
     approach_distance : float
@@ -251,11 +254,11 @@ def synthesize_hand_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand_n
                    close_threshold, joint_step, approach_mode, autoclose_mode)
     point, normal = _check_vector(point, "point"), _check_vector(normal, "normal")
     axis = None if axis is None else _check_vector(axis, "axis")
-    if ball_centre is not None:
-        ball_centre = _check_vector(ball_centre, "ball_centre")
+    if line_centre is not None:
+        line_centre = _check_vector(line_centre, "line_centre")
     if cage == "S1" and axis is None:
         raise ValueError("an S1 grasp needs the ball's major axis")
-    line = place_on_ball(cage, point, normal, axis, ball_centre, placement)
+    line = place_on_ball(cage, point, normal, axis, line_centre, placement)
     approach_mode = spec.approach or approach_mode
     clearance = palm_clearance * metres_per_unit
     threshold = close_threshold * finger_length

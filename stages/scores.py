@@ -309,6 +309,17 @@ class ScoreResult:
         """S of the ball of radius r / 2 at p (the holdable S^2 tie-break)."""
         return float(self._half_score()[self._vertex(p)])
 
+    def ring_centre(self, p: int) -> np.ndarray:
+        """Centre of P_r(p): the mean of its crossing points (a closed ring's, each once), on Pi;
+        Z_r(p) for an open path or none. (3,)."""
+        p = self._vertex(p)
+        if not self._paths.closed[p]:
+            return self.centres[p].copy()
+        part = self._paths.crossings(p)
+        e1, e2 = plane_frames(self.axes[p:p + 1])
+        return (self.centres[p] + self._paths.plane_x[part].mean() * e1[0]
+                + self._paths.plane_y[part].mean() * e2[0])
+
     def axis(self, p: int) -> np.ndarray:
         """A_r(p), (3,) unit vector."""
         return self.axes[self._vertex(p)].copy()
@@ -526,7 +537,8 @@ def run(ctx) -> dict:
         "normals": result.normals, "sphere_ranking": sphere_rank, "circle_ranking": circle_rank,
         "sphere_ball": result.ball(p_sphere), "circle_ball": result.ball(p_circle),
         "circle_path": result.path(p_circle), "circle_axis": result.axis(p_circle),
-        "circle_centre": result.centre(p_circle), "sphere_axis": result.axis(p_sphere),
+        "circle_centre": result.centre(p_circle), "circle_ring_centre": result.ring_centre(p_circle),
+        "sphere_axis": result.axis(p_sphere),
         "sphere_centre": result.centre(p_sphere),
     }
     with open(ctx.out / "scores.npz", "wb") as handle:

@@ -439,7 +439,7 @@ def run(ctx) -> dict:
         ranking = data["sphere_ranking" if cage == "S2" else "circle_ranking"]
         ball = data["sphere_ball" if cage == "S2" else "circle_ball"]
         axis = data["sphere_axis" if cage == "S2" else "circle_axis"]
-        ball_centre = data["sphere_centre" if cage == "S2" else "circle_centre"]
+        line_centre = data["sphere_centre" if cage == "S2" else "circle_ring_centre"]
         path = data["circle_path"] if cage == "S1" else np.zeros(0, dtype=np.int64)
     centre_vertex = int(ranking[0])
     points, normals, _ = closest_surface_points(original_v, original_f, noisy_v[[centre_vertex]])
@@ -447,7 +447,7 @@ def run(ctx) -> dict:
     grasp = {"object": label["object"], "scale": label["scale"], "sample": label["sample"], "hand": hand,
              "cage": cage, "centre_vertex": centre_vertex, "point": points[0].tolist(),
              "normal": normals[0].tolist(), "axis": np.asarray(axis, dtype=float).tolist(),
-             "ball_centre": np.asarray(ball_centre, dtype=float).tolist(),
+             "line_centre": np.asarray(line_centre, dtype=float).tolist(),
              "metres_per_unit": metres_per_unit, "finger_length": params["finger_length"],
              "mean_edge_length": edge}
     if hand == NET:
@@ -467,7 +467,7 @@ def run(ctx) -> dict:
         options = dict(params["hand"])
         options["approach_mode"], options["autoclose_mode"] = options.pop("approach"), options.pop("autoclose")
         closed = synthesize_hand_grasp(parts, hand, points[0], normals[0], np.asarray(axis), cage,
-                                       metres_per_unit, ball_centre=np.asarray(ball_centre),
+                                       metres_per_unit, line_centre=np.asarray(line_centre),
                                        finger_length=params["finger_length"], **options)
         grasp.update(closed)
         summary = {k: closed[k] for k in ("min_distance", "all_fingers_closed", "approach_blocked",

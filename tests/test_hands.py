@@ -406,7 +406,7 @@ def test_a_hand_closed_round_a_bar_holds_it_without_friction():
     metres_per_unit = 4 * METRES_PER_UNIT
     grasp = synthesize_hand_grasp(parts, hand, np.array(point, float), np.array(normal, float),
                                   np.array(axis, float), cage, metres_per_unit,
-                                  ball_centre=np.zeros(3), finger_collisions=True)
+                                  line_centre=np.zeros(3), finger_collisions=True)
     assert grasp["all_fingers_closed"] and grasp["approach_reached"]
     for seed in (0, 1, 2):
         result = verify_grasp(parts, articulated_hand_builder(grasp), metres_per_unit, seed, friction=0.0)
