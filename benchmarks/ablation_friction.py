@@ -114,7 +114,7 @@ def plot(frame: pd.DataFrame, path: Path) -> None:
         k, n = frame[column].to_numpy(), frame["n"].to_numpy()
         rate = k / n
         low, high = np.array([wilson_interval(int(a), int(b)) for a, b in zip(k, n)]).T
-        ax.errorbar(x + offset, 100 * rate, yerr=[100 * (rate - low), 100 * (high - rate)], fmt="o", ms=4,
+        ax.errorbar(x + offset, 100 * rate, yerr=[100 * np.maximum(rate - low, 0), 100 * np.maximum(high - rate, 0)], fmt="o", ms=4,
                     capsize=2, lw=0.8, label=name)
     ax.set_xticks(x, labels, rotation=30, ha="right", fontsize=8)
     ax.set_ylabel("success, % (95 % Wilson)")

@@ -176,7 +176,7 @@ def plot(merged: pd.DataFrame, path: Path) -> None:
                 k, n = part[f"sum_{name}"].to_numpy(), part[f"count_{name}"].to_numpy()
                 rate = k / n
                 low, high = np.array([wilson_interval(int(a), int(b)) for a, b in zip(k, n)]).T
-                ax.errorbar(x + offset, 100 * rate, yerr=[100 * (rate - low), 100 * (high - rate)], fmt=marker,
+                ax.errorbar(x + offset, 100 * rate, yerr=[100 * np.maximum(rate - low, 0), 100 * np.maximum(high - rate, 0)], fmt=marker,
                             ms=4, capsize=2, lw=0.8, label=f"{name} ranking")
             ax.set_xticks(x, part["cell"], rotation=90, fontsize=7)
             ax.set_title(f"{cage}, {HAND_TITLES.get(hands[col], hands[col])}", fontsize=9)

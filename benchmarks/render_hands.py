@@ -1,13 +1,18 @@
-"""Pictures of each hand closed on an object, like the paper's Fig. 8.
+"""Pictures of each hand before and after closing on an object, like the paper's Fig. 6 and 8.
 
 For every hand and each of its cages: synthesize a grasp at scale 1 (S2 on a unit
-sphere, S1 around the bar of the dumbbells, both grasped from the top), then
-render the closed hand and the object with PyBullet's TinyRenderer in DIRECT mode
-(no display needed). One PNG per hand, a panel per cage, in
-``reports/figures/hand_<name>.png``. Run from the repository root::
+sphere, S1 around the bar of the dumbbells, both grasped from the top, the approach line
+through the object's centre as the ball placement puts it), then render the hand after
+the approach (its preshape, opened where the approach opened it) and after autoclose,
+with the object, with PyBullet's TinyRenderer in DIRECT mode (no display needed). One
+PNG per hand, a row per cage, in ``reports/figures/hand_<name>.png``.
+
+``--grasp`` renders grasps of a pipeline run instead (synthesize artefact folders; the
+object's convex parts are read from the store), for the pictures of typical failures::
 
     python benchmarks/render_hands.py              # all four hands, ~10 s
     python benchmarks/render_hands.py hexapus
+    python benchmarks/render_hands.py --grasp data/derived/synthesize/KEY --out reports/figures/x.png
 """
 
 from __future__ import annotations
@@ -81,27 +86,68 @@ def render(client: int, target, *, distance: float, yaw: float, pitch: float,
     return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
 
 
-def hand_picture(hand: str, cage: str) -> tuple[np.ndarray, dict, str]:
-    name, make, point, normal, axis = SCENES[cage]
-    parts = make()
-    grasp = synthesize_hand_grasp(parts, hand, np.array(point), np.array(normal),
-                                  np.array(axis), cage, METRES_PER_UNIT,
-                                  finger_length=FINGER_LENGTH)
-    spec = load_hand(hand)
+def before_closing(grasp: dict) -> dict:
+    """Joint angles after the approach: the preshape, opened where the approach opened it."""
+    return {name: grasp["preshape"][name] - grasp.get("opened", {}).get(name, 0.0) for name in grasp["joint_names"]}
+
+
+def picture(parts, grasp: dict, angles: dict, metres_per_unit: float, yaw: float, pitch: float) -> np.ndarray:
+    spec = load_hand(grasp["hand"])
     with physics.simulation(gravity=0.0) as client:
-        add_visual_mesh(client, parts, METRES_PER_UNIT, OBJECT_COLOUR)
-        body, indices = load_hand_body(client, spec, FINGER_LENGTH,
+        add_visual_mesh(client, parts, metres_per_unit, OBJECT_COLOUR)
+        body, indices = load_hand_body(client, spec, grasp["finger_length"],
                                        position=np.array(grasp["base_position"]),
                                        orientation=np.array(grasp["base_orientation"]),
                                        fixed_base=True)
-        set_joint_angles(client, body, indices, dict(zip(grasp["joint_names"],
-                                                         grasp["joint_angles"])))
+        set_joint_angles(client, body, indices, angles)
         low, high = physics.aabb(client, body)
+        object_low = np.min([v.min(axis=0) for v, _ in parts], axis=0) * metres_per_unit
+        object_high = np.max([v.max(axis=0) for v, _ in parts], axis=0) * metres_per_unit
+        low, high = np.minimum(low, object_low), np.maximum(high, object_high)
         centre = 0.5 * (low + high)
         size = float(np.linalg.norm(high - low))
-        yaw, pitch = CAMERAS[cage]
-        image = render(client, centre, distance=1.1 * size + 0.05, yaw=yaw, pitch=pitch)
-    return image, grasp, name
+        return render(client, centre, distance=1.1 * size + 0.05, yaw=yaw, pitch=pitch)
+
+
+def hand_pictures(hand: str, cage: str) -> tuple[np.ndarray, np.ndarray, dict, str]:
+    name, make, point, normal, axis = SCENES[cage]
+    parts = make()
+    grasp = synthesize_hand_grasp(parts, hand, np.array(point), np.array(normal),
+                                  np.array(axis), cage, METRES_PER_UNIT, line_centre=np.zeros(3),
+                                  finger_length=FINGER_LENGTH, finger_collisions=True)
+    yaw, pitch = CAMERAS[cage]
+    closed = dict(zip(grasp["joint_names"], grasp["joint_angles"]))
+    return (picture(parts, grasp, before_closing(grasp), METRES_PER_UNIT, yaw, pitch),
+            picture(parts, grasp, closed, METRES_PER_UNIT, yaw, pitch), grasp, name)
+
+
+def render_grasp_folder(folder: Path, out: Path, title: str = "") -> None:
+    """Before and after closing of a pipeline grasp (a synthesize artefact folder)."""
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from stages.decompose import load_parts
+
+    meta = json.loads((folder / "meta.json").read_text())
+    grasp = json.loads((folder / "grasp.json").read_text())
+    store = folder.parent.parent
+    parts = load_parts(store / "decompose" / meta["inputs"]["parts"] / "parts.npz")
+    closed = dict(zip(grasp["joint_names"], grasp["joint_angles"]))
+    figure, axes = plt.subplots(1, 2, figsize=(10.4, 4.3))
+    for ax, (label, angles) in zip(axes, (("after the approach", before_closing(grasp)), ("closed", closed))):
+        ax.imshow(picture(parts, grasp, angles, grasp["metres_per_unit"], 35.0, -20.0))
+        ax.set_title(label, fontsize=9)
+        ax.axis("off")
+    label = meta["label"]
+    figure.suptitle(title or f"{label['hand']} {label['cage']} on {label['object']}, sample {label['sample']}, "
+                    f"scale {label['scale']:g}", fontsize=10)
+    figure.tight_layout()
+    figure.savefig(out, dpi=100, metadata={"Software": None})
+    plt.close(figure)
 
 
 def main(argv=None) -> None:
@@ -113,26 +159,33 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("hands", nargs="*", default=list(HAND_NAMES))
     parser.add_argument("--out", default=str(ROOT / "reports/figures"))
+    parser.add_argument("--grasp", type=Path, help="render this synthesize artefact folder to --out (a .png)")
+    parser.add_argument("--title", default="")
     args = parser.parse_args(argv)
+    if args.grasp:
+        render_grasp_folder(args.grasp, Path(args.out), args.title)
+        print(f"wrote {args.out}")
+        return
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for hand in args.hands:
         spec = load_hand(hand)
         cages = [cage for cage in ("S2", "S1") if cage in spec.cages]
-        figure, axes = plt.subplots(1, len(cages), figsize=(5.2 * len(cages), 4.3),
-                                    squeeze=False)
-        for ax, cage in zip(axes[0], cages):
-            image, grasp, name = hand_picture(hand, cage)
-            closed = sum(s["touching"] for s in grasp["fingers"].values())
-            ax.imshow(image)
-            ax.set_title(f"{cage} cage on the {name} (scale 1): {closed}/{len(grasp['fingers'])} "
-                         f"fingers touching", fontsize=9)
-            ax.axis("off")
+        figure, axes = plt.subplots(len(cages), 2, figsize=(10.4, 4.3 * len(cages)), squeeze=False)
+        for row, cage in zip(axes, cages):
+            before, after, grasp, name = hand_pictures(hand, cage)
+            touching = sum(s["touching"] for s in grasp["fingers"].values())
+            row[0].imshow(before)
+            row[0].set_title(f"{cage} on the {name} (scale 1), after the approach", fontsize=9)
+            row[1].imshow(after)
+            row[1].set_title(f"closed: {touching}/{len(grasp['fingers'])} fingers touching", fontsize=9)
+            for ax in row:
+                ax.axis("off")
         figure.suptitle(f"{hand}: {len(spec.fingers)} fingers, {spec.dof} DOF, "
                         f"F_l = {FINGER_LENGTH} m", fontsize=11)
         figure.tight_layout()
         path = out / f"hand_{hand}.png"
-        figure.savefig(path, dpi=110)
+        figure.savefig(path, dpi=100, metadata={"Software": None})
         plt.close(figure)
         print(f"wrote {path}")
 
