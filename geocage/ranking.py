@@ -151,19 +151,29 @@ class CutParity:
     even number of times). ``valid`` is False where the capped mesh is not a closed
     manifold; callers then test connectivity directly.
 
-    vertices count n, faces (m, 3) int64, edges (e, 2) int64 sorted unique (u < w).
+    vertices count n, faces (m, 3) int64, edges (e, 2) int64 sorted unique (u < w);
+    labels (n,) the mesh's connected components through faces, if already known.
     """
 
-    def __init__(self, n: int, faces: np.ndarray, edges: np.ndarray):
+    def __init__(self, n: int, faces: np.ndarray, edges: np.ndarray, labels: np.ndarray | None = None):
         self.n = n
         self.edges = edges
         self.edge_keys = edges[:, 0] * n + edges[:, 1]
         self._faces, self._all_edges, self.n_total, self.valid = _capped(n, faces, edges)
         self.generators = 0
-        if self.valid:  # E - V - F + 2c = 2g of the capped closed surface
-            adjacency = self._adjacency()
-            self._n_comp, self._label = connected_components(adjacency, directed=False)
-            self.generators = int(len(self._all_edges) - self.n_total - len(self._faces) + 2 * self._n_comp)
+        if self.valid:  # E - V - F + 2c = 2g of the capped closed surface (vertices in faces only)
+            used = np.unique(self._faces)
+            # capping adds no component: the mesh's own face components (``labels``, (n,), if known) count
+            n_comp = (len(np.unique(labels[used[used < n]])) if labels is not None
+                      else self._components[0])
+            self.generators = int(len(self._all_edges) - len(used) - len(self._faces) + 2 * n_comp)
+
+    @cached_property
+    def _components(self):
+        """Components of the capped mesh's faces: count (vertices in no face left out) and (n_total,) labels."""
+        n_comp, label = connected_components(self._adjacency(), directed=False)
+        isolated = np.setdiff1d(np.arange(self.n_total), np.unique(self._faces))
+        return n_comp - len(isolated), label
 
     def _adjacency(self) -> csr_matrix:
         e = self._all_edges
@@ -175,9 +185,10 @@ class CutParity:
         """Breadth-first spanning forest: parent (n_total,), tree child of each mesh edge
         (-1 off the tree), of every capped edge, and the vertex levels by depth."""
         adjacency = self._adjacency()
+        label = self._components[1]
         parent = np.full(self.n_total, -1, dtype=np.int64)
-        for component in range(self._n_comp):
-            root = int(np.argmax(self._label == component))
+        for component in np.unique(label):
+            root = int(np.argmax(label == component))
             visit, pred = breadth_first_order(adjacency, root, directed=False, return_predecessors=True)
             parent[visit[1:]] = pred[visit[1:]]
         e = self._all_edges
@@ -412,7 +423,6 @@ class SlipMargins:
         offset = np.concatenate([np.einsum("ij,ij->i", self.centres[reps], self.e1[reps]),
                                  np.einsum("ij,ij->i", self.centres[reps], self.e2[reps])])
         flat = self.vertices @ frames - offset                                   # (n, 2k)
-        points = np.stack([flat[:, :k].T, flat[:, k:].T], axis=2)                # (k, n, 2)
         radius = np.hypot(flat[:, :k].T, flat[:, k:].T)                         # (k, n)
         to_ring = self._distance_from_centre(reps)
         a_side, b_side = members & sides, members & ~sides
@@ -424,7 +434,7 @@ class SlipMargins:
         bound = np.where(winds & np.isfinite(far_a) & np.isfinite(far_b),
                          np.maximum(0.0, np.minimum(far_a, far_b) - to_ring), np.inf)
         for i, name in enumerate(names):
-            self._rings[name] = {"p": int(reps[i]), "sides": (a_side[i], b_side[i]), "points": points[i],
+            self._rings[name] = {"p": int(reps[i]), "sides": (a_side[i], b_side[i]), "x": flat[:, i], "y": flat[:, k + i],
                                  "radius": radius[i], "to_ring": float(to_ring[i]), "bound": float(bound[i]),
                                  "margin": None}
 
@@ -489,8 +499,9 @@ class SlipMargins:
             value = np.inf  # one side empty: the ring does not separate after all
             if all(side.any() for side in record["sides"]):
                 polygon = self._polygon(record["p"])
-                value = min(_farthest_outside(record["points"][side], record["radius"][side], record["to_ring"],
-                                              polygon) for side in record["sides"])
+                points = np.column_stack([record["x"], record["y"]])
+                value = min(_farthest_outside(points[side], record["radius"][side], record["to_ring"], polygon)
+                            for side in record["sides"])
             record["margin"] = value
         return record["margin"]
 

@@ -245,3 +245,15 @@ def test_holdable_choices_do_not_depend_on_vertex_order(radius):
         paper, paper_permuted = (score_mesh(v, f, radius, ranking="paper")
                                  for v, f in ((vertices, faces), (vertices[perm], inverse[faces])))
         assert perm[paper_permuted.best_sphere(1)[0]] != paper.best_sphere(1)[0]
+
+
+def test_cut_parity_counts_generators_without_isolated_vertices():
+    vertices, faces = _arrays(trimesh.creation.torus(0.7, 0.3, major_sections=24, minor_sections=12))
+    vertices = np.vstack([vertices, [[5.0, 5.0, 5.0]]])  # a vertex in no face
+    graph = mesh_graph(vertices, faces)
+    labels = connected_components(csr_matrix((np.ones(len(graph.edges)), (graph.edges[:, 0], graph.edges[:, 1])),
+                                             shape=(len(vertices),) * 2), directed=False)[1]
+    for known in (None, labels):
+        parity = ranking.CutParity(len(vertices), faces, graph.edges, known)
+        assert parity.valid and parity.generators == 2
+        assert parity._homology[1].shape[0] == 2  # the tree-cotree leaves exactly 2g edges
