@@ -117,6 +117,7 @@ verify:                   # PyBullet, DIRECT mode
   solver_iterations: 50
   contact_breaking_threshold: 0.02  # object units
   inset_margin: true      # inset hulls by PyBullet's 1 mm collision margin
+  stop: decided           # stop at the step the verdict is certain (floor touched, or out of the hand's reach) | end: every step, as the paper
 
 aggregate:
   decimals: 2             # decimals of the curvature and winding cells in reports/table1.tex

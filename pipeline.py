@@ -33,8 +33,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--force", nargs="?", const="", default=None, metavar="STAGE",
                         help="recompute STAGE (or every selected stage) even if cached")
     parser.add_argument("--dry-run", action="store_true", help="list what would be computed; compute nothing")
-    parser.add_argument("--jobs", "-j", type=int, default=os.cpu_count() or 1,
-                        help="worker processes (default: number of cores)")
+    parser.add_argument("--jobs", "-j", type=_jobs, default=None, metavar="N|auto",
+                        help="worker processes (default auto: every core, or none beside this process when "
+                             "the work is too small to pay for starting them)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run tasks on a running Dask distributed scheduler (tcp://host:8786); "
                              "every worker must see the same --store folder")
@@ -46,9 +47,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if args.force and args.force not in STAGES:
         parser.error(f"--force: unknown stage {args.force!r} (choose from {', '.join(STAGES)})")
-    if args.jobs < 1:
-        parser.error("--jobs must be >= 1")
     return args
+
+
+def _jobs(text: str) -> int | None:
+    if text == "auto":
+        return None
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of workers or auto, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1 or auto, got {value}")
+    return value
 
 
 def check_cache(store: Store) -> int:
@@ -116,7 +127,8 @@ def main(argv: list[str] | None = None) -> int:
         if client is not None:
             client.close()
     for path in merge_object_recordings(tasks, store, Path(args.reports) / "recordings", params.experiment.name,
-                                        log=lambda m: print(m, file=sys.stderr)):
+                                        log=lambda m: print(m, file=sys.stderr),
+                                        jobs=args.jobs or os.cpu_count() or 1):
         print(f"recording: {relative(path)}")
     published = publish_reports(tasks, store, Path(args.reports))
     table = Path(args.reports) / "table1.txt"

@@ -130,7 +130,7 @@ def render_grasp_folder(folder: Path, out: Path, title: str = "") -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from stages.decompose import load_parts
+    from geocage.parts import load_parts
 
     meta = json.loads((folder / "meta.json").read_text())
     grasp = json.loads((folder / "grasp.json").read_text())

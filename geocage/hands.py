@@ -39,11 +39,13 @@ its preshape angle (the SDH's finger rotation, the anthropomorphic palm joint).
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Literal, Optional
 
 import numpy as np
+
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
@@ -256,13 +258,23 @@ def apply_couplings(spec: HandSpec, angles: dict) -> dict:
 # --------------------------------------------------------------------- loading
 
 
+# parsed hand files by (path, text): verify and synthesize load the same few hands for every task
+_PARSED: dict[tuple[str, str], object] = {}
+
+
 def _read_yaml(path: Path) -> dict:
     if not path.is_file():
         raise HandSpecError(f"{path}: no such hand file")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as error:
-        raise HandSpecError(f"{path}: not valid YAML: {error}") from None
+    text = path.read_text()
+    key = (str(path), text)
+    if key not in _PARSED:
+        try:
+            _PARSED[key] = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+        except yaml.YAMLError as error:
+            raise HandSpecError(f"{path}: not valid YAML: {error}") from None
+        if len(_PARSED) > 64:
+            _PARSED.pop(next(iter(_PARSED)))
+    data = copy.deepcopy(_PARSED[key])
     if not isinstance(data, dict):
         raise HandSpecError(f"{path}: expected a mapping of keys, got {type(data).__name__}")
     return data

@@ -212,6 +212,9 @@ class VerifyParams(_Section):
     solver_iterations: int = Field(50, ge=1, description="PyBullet solver iterations per step")
     contact_breaking_threshold: float = Field(0.02, gt=0, description="Bullet contact breaking threshold, object units")
     inset_margin: bool = Field(True, description="inset hulls by PyBullet's 1 mm margin so the object keeps its size")
+    stop: Literal["decided", "end"] = Field(
+        "decided", description="decided: stop simulating at the step the verdict is certain (the object touched the "
+        "floor, or is below the hand's reach for good; the same passed as end); end: every step, as the paper")
 
 
 class AggregateParams(_Section):

@@ -28,8 +28,10 @@ Bodies
 
 from __future__ import annotations
 
+import hashlib
 import os
 import tempfile
+from collections import OrderedDict
 from contextlib import contextmanager
 from typing import Callable, Iterator, NamedTuple, Sequence
 
@@ -81,6 +83,10 @@ HandBuilder = Callable[[int, HandContext], HandBody]
 # ----------------------------------------------------------------------------- world
 
 
+# PyBullet's default contact breaking threshold, m (set again on every reused world)
+DEFAULT_CONTACT_BREAKING_THRESHOLD = 0.02
+
+
 def connect(*, gravity: float = 9.81, time_step: float = 1.0 / 240.0,
             solver_iterations: int = 50,
             contact_breaking_threshold: float | None = None) -> int:
@@ -96,6 +102,15 @@ def connect(*, gravity: float = 9.81, time_step: float = 1.0 / 240.0,
     client = p.connect(p.DIRECT)
     if client < 0:
         raise RuntimeError("could not connect to PyBullet in DIRECT mode")
+    configure(client, gravity=gravity, time_step=time_step, solver_iterations=solver_iterations,
+              contact_breaking_threshold=contact_breaking_threshold)
+    return client
+
+
+def configure(client: int, *, gravity: float = 9.81, time_step: float = 1.0 / 240.0,
+              solver_iterations: int = 50, contact_breaking_threshold: float | None = None) -> None:
+    """Empty the world and set every engine parameter this project uses (a reused world
+    keeps none of its previous task's)."""
     p.resetSimulation(physicsClientId=client)
     p.setGravity(0.0, 0.0, -gravity, physicsClientId=client)
     p.setPhysicsEngineParameter(
@@ -103,12 +118,11 @@ def connect(*, gravity: float = 9.81, time_step: float = 1.0 / 240.0,
         numSubSteps=0,
         numSolverIterations=solver_iterations,
         deterministicOverlappingPairs=1,
+        enableFileCaching=0,  # every shape comes from a throw-away file: nothing to reuse
+        contactBreakingThreshold=(DEFAULT_CONTACT_BREAKING_THRESHOLD if contact_breaking_threshold is None
+                                  else contact_breaking_threshold),
         physicsClientId=client,
     )
-    if contact_breaking_threshold is not None:
-        p.setPhysicsEngineParameter(contactBreakingThreshold=contact_breaking_threshold,
-                                    physicsClientId=client)
-    return client
 
 
 def disconnect(client: int) -> None:
@@ -116,14 +130,40 @@ def disconnect(client: int) -> None:
     p.disconnect(physicsClientId=client)
 
 
+# worlds of this process that are connected but unused: connecting costs ~10 ms, emptying one ~1 ms
+_IDLE_WORLDS: list[int] = []
+_IDLE_OWNER = [os.getpid()]
+
+
 @contextmanager
 def simulation(**kwargs) -> Iterator[int]:
-    """``with simulation(time_step=...) as client:``, disconnected on exit, always."""
-    client = connect(**kwargs)
+    """``with simulation(time_step=...) as client:`` an empty world configured by
+    :func:`configure` (``kwargs``), emptied again on exit, always. Worlds are reused
+    within a process (one per nesting level); a task in a reused world replays bit for
+    bit what it does in a fresh one (tests/test_shake.py)."""
+    if _IDLE_OWNER[0] != os.getpid():  # a forked child does not share its parent's worlds
+        _IDLE_WORLDS.clear()
+        _IDLE_OWNER[0] = os.getpid()
+    client = _IDLE_WORLDS.pop() if _IDLE_WORLDS else None
+    if client is None:
+        client = connect(**kwargs)
+    else:
+        configure(client, **kwargs)
     try:
         yield client
     finally:
-        disconnect(client)
+        try:
+            p.resetSimulation(physicsClientId=client)
+        except p.error:
+            pass  # disconnected by the caller: nothing to return
+        else:
+            _IDLE_WORLDS.append(client)
+
+
+def close_idle_worlds() -> None:
+    """Disconnect the worlds :func:`simulation` keeps for reuse."""
+    while _IDLE_WORLDS:
+        p.disconnect(physicsClientId=_IDLE_WORLDS.pop())
 
 
 def step(client: int) -> None:
@@ -215,7 +255,7 @@ def _principal_frame(inertia: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return moments, axes
 
 
-def _write_hulls_obj(path: str, parts: Sequence[tuple[np.ndarray, np.ndarray]]) -> None:
+def _hulls_obj_text(parts: Sequence[tuple[np.ndarray, np.ndarray]]) -> str:
     """One ``o`` object per hull: PyBullet turns each into a child convex hull (it
     collects the points the faces reference, so faces are written too)."""
     lines = []
@@ -225,8 +265,51 @@ def _write_hulls_obj(path: str, parts: Sequence[tuple[np.ndarray, np.ndarray]]) 
         lines.extend(f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in vertices)
         lines.extend(f"f {a} {b} {c}" for a, b, c in np.asarray(faces) + first)
         first += len(vertices)
-    with open(path, "w") as handle:
-        handle.write("\n".join(lines) + "\n")
+    return "\n".join(lines) + "\n"
+
+
+class _CompoundGeometry(NamedTuple):
+    obj_text: str  # the inset hulls in the body frame, as an OBJ file
+    mass: float
+    center_of_mass: np.ndarray  # (3,) object frame, metres
+    moments: np.ndarray  # (3,) principal moments of inertia
+    axes: np.ndarray  # (3, 3) principal axes (columns) in the object frame
+
+
+# compound geometry by (parts, scale, density, inset): a worker verifies many grasps of the same
+# object at the same scale, and hulls, mass properties and insets are the same for each of them
+_GEOMETRY_CACHE: "OrderedDict[str, _CompoundGeometry]" = OrderedDict()
+_GEOMETRY_CACHE_SIZE = 32
+
+
+def _compound_geometry(parts: Sequence[tuple[np.ndarray, np.ndarray]], metres_per_unit: float,
+                       density: float, inset_margin: bool) -> _CompoundGeometry:
+    digest = hashlib.sha256(repr((float(metres_per_unit), float(density), bool(inset_margin))).encode())
+    for vertices, _ in parts:
+        vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+        digest.update(np.asarray(vertices.shape, dtype=np.int64).tobytes())
+        digest.update(vertices.tobytes())
+    key = digest.hexdigest()
+    if key in _GEOMETRY_CACHE:
+        _GEOMETRY_CACHE.move_to_end(key)
+        return _GEOMETRY_CACHE[key]
+    import trimesh
+
+    hulls = [trimesh.convex.convex_hull(np.asarray(v, dtype=np.float64) * metres_per_unit)
+             for v, _ in parts]
+    props = convex_parts_mass_properties([(h.vertices, h.faces) for h in hulls], density)
+    moments, axes = _principal_frame(props.inertia)
+    in_body = []
+    for hull in hulls:
+        inset = inset_hull(hull.vertices, PYBULLET_HULL_MARGIN) if inset_margin else None
+        if inset is not None:
+            hull = trimesh.convex.convex_hull(inset)
+        in_body.append(((hull.vertices - props.center_of_mass) @ axes, hull.faces))
+    geometry = _CompoundGeometry(_hulls_obj_text(in_body), props.mass, props.center_of_mass, moments, axes)
+    _GEOMETRY_CACHE[key] = geometry
+    while len(_GEOMETRY_CACHE) > _GEOMETRY_CACHE_SIZE:
+        _GEOMETRY_CACHE.popitem(last=False)
+    return geometry
 
 
 def create_convex_body(client: int, parts: Sequence[tuple[np.ndarray, np.ndarray]], *,
@@ -236,7 +319,9 @@ def create_convex_body(client: int, parts: Sequence[tuple[np.ndarray, np.ndarray
 
     PyBullet's ``createCollisionShapeArray`` takes no vertex arrays, so the hulls go
     through a throw-away OBJ file in a private temporary folder (deleted on return);
-    this is how PyBullet loads V-HACD decompositions too. Nothing is cached on disk.
+    this is how PyBullet loads V-HACD decompositions too. Nothing is cached on disk;
+    the hulls, insets and mass properties are kept in memory for the next body made
+    of the same parts at the same scale (the last 32 of them).
 
     Parameters
     ----------
@@ -255,40 +340,31 @@ def create_convex_body(client: int, parts: Sequence[tuple[np.ndarray, np.ndarray
     """
     if metres_per_unit <= 0:
         raise ValueError(f"metres_per_unit must be > 0, got {metres_per_unit}")
-    import trimesh
-
-    hulls = [trimesh.convex.convex_hull(np.asarray(v, dtype=np.float64) * metres_per_unit)
-             for v, _ in parts]
-    props = convex_parts_mass_properties([(h.vertices, h.faces) for h in hulls], density)
-    moments, axes = _principal_frame(props.inertia)
-    in_body = []
-    for hull in hulls:
-        inset = inset_hull(hull.vertices, PYBULLET_HULL_MARGIN) if inset_margin else None
-        if inset is not None:
-            hull = trimesh.convex.convex_hull(inset)
-        in_body.append(((hull.vertices - props.center_of_mass) @ axes, hull.faces))
+    geometry = _compound_geometry(parts, metres_per_unit, density, inset_margin)
+    orientation = Rotation.from_matrix(geometry.axes).as_quat()
+    # the file stays until the body exists: without file caching, PyBullet reads it again then
     with tempfile.TemporaryDirectory(prefix="geocage_hulls_") as folder:
         path = os.path.join(folder, "hulls.obj")
-        _write_hulls_obj(path, in_body)
+        with open(path, "w") as handle:
+            handle.write(geometry.obj_text)
         shape = p.createCollisionShape(p.GEOM_MESH, fileName=path, physicsClientId=client)
-    if shape < 0:
-        raise RuntimeError("PyBullet could not build the convex compound shape")
-    orientation = Rotation.from_matrix(axes).as_quat()
-    body = p.createMultiBody(
-        baseMass=props.mass,
-        baseCollisionShapeIndex=shape,
-        basePosition=props.center_of_mass.tolist(),
-        baseOrientation=orientation.tolist(),
-        useMaximalCoordinates=True,
-        physicsClientId=client,
-    )
+        if shape < 0:
+            raise RuntimeError("PyBullet could not build the convex compound shape")
+        body = p.createMultiBody(
+            baseMass=geometry.mass,
+            baseCollisionShapeIndex=shape,
+            basePosition=geometry.center_of_mass.tolist(),
+            baseOrientation=orientation.tolist(),
+            useMaximalCoordinates=True,
+            physicsClientId=client,
+        )
     # mass again: for a maximal-coordinates body PyBullet 3.2 zeroes the mass when only
     # the inertia is changed (and the body then integrates to NaN)
-    p.changeDynamics(body, -1, mass=props.mass,
-                     localInertiaDiagonal=np.maximum(moments, 1e-12).tolist(),
+    p.changeDynamics(body, -1, mass=geometry.mass,
+                     localInertiaDiagonal=np.maximum(geometry.moments, 1e-12).tolist(),
                      physicsClientId=client)
     set_contact_properties(client, body, friction)
-    return ConvexBody(body, props.mass, props.center_of_mass, axes)
+    return ConvexBody(body, geometry.mass, geometry.center_of_mass.copy(), geometry.axes.copy())
 
 
 def _sphere_net_urdf(local: np.ndarray, radii: np.ndarray, mass: float,

@@ -13,18 +13,20 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import hashlib
+import heapq
 import importlib
 import multiprocessing
 import os
 import shutil
 import sys
+import threading
 import time
 import traceback
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import recording
+from . import recording, scheduling
 from .cache import PROJECT_ROOT, Store, Task, canonical_json, library_version, sha256_file
 from .params import Params, resolve_mesh_path
 
@@ -242,9 +244,14 @@ def plan(tasks: list[Task], store: Store, force_stages: set[str] | None, report:
     return todo
 
 
-def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None = None, jobs: int = 1,
+def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None = None, jobs: int | None = 1,
               executor: cf.Executor | None = None, progress: bool = True, log=print) -> RunReport:
-    """Compute every task of ``tasks`` that is not cached; return counts and failures."""
+    """Compute every task of ``tasks`` that is not cached; return counts and failures.
+
+    Ready tasks start in the order of their bottom level (geocage.scheduling: long
+    chains first); with this function's own pool at most ``jobs`` run at a time, so
+    the choice is made when a worker is free. ``jobs=None`` picks the number of workers
+    (:func:`geocage.scheduling.auto_jobs`: one when the work is too small for a pool)."""
     report = RunReport()
     todo = plan(tasks, store, force_stages, report)
     for name, problem in report.damaged:
@@ -254,7 +261,20 @@ def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None 
         if task.key not in todo_keys:
             report.count(report.cached, task.stage)
     forced = {t.key for t in todo if force_stages is not None and (not force_stages or t.stage in force_stages)}
-    waiting = {t.key: t for t in todo}
+    if jobs is None:
+        jobs = scheduling.auto_jobs(todo, os.cpu_count() or 1)
+    priority = scheduling.bottom_levels(todo)
+    order = {t.key: index for index, t in enumerate(todo)}
+    # dependants inside todo, and how many of its inputs each task still waits for
+    children: dict[str, list[Task]] = {t.key: [] for t in todo}
+    waits: dict[str, int] = {}
+    for task in todo:
+        deps = {dep.key for dep in task.inputs.values() if dep.key in todo_keys}
+        waits[task.key] = len(deps)
+        for dep in deps:
+            children[dep].append(task)
+    ready = [(-priority[t.key], order[t.key], t) for t in todo if waits[t.key] == 0]
+    heapq.heapify(ready)
     failed_keys: set[str] = set()
     # artefacts known whole: verified by plan() or committed in this run; only other
     # inputs (those of --only, outside the selection) need checking before a task starts
@@ -265,48 +285,60 @@ def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None 
         # spawn, not fork: the parent has rerun's threads running, and fork copies locks held by them
         executor = _InlineExecutor() if jobs <= 1 else cf.ProcessPoolExecutor(
             max_workers=jobs, mp_context=multiprocessing.get_context("spawn"))
+    limit = max(jobs, 1) if own_executor else len(todo) + 1  # a Dask cluster schedules by itself
     bar = _progress_bar(len(todo), progress)
 
-    def ready(task: Task) -> bool:
-        return all(dep.key not in waiting and not _running_key(running, dep.key) for dep in task.inputs.values())
+    def block(task: Task, reason: str) -> None:
+        """Mark ``task`` and, transitively, everything that reads it as not run."""
+        stack = [(task, reason)]
+        while stack:
+            current, why = stack.pop()
+            if current.key in failed_keys:
+                continue
+            failed_keys.add(current.key)
+            report.blocked.append((current.name, why))
+            bar.update(1)
+            stack.extend((child, "an input task failed") for child in children[current.key])
+
+    def release(task: Task) -> None:
+        for child in children[task.key]:
+            waits[child.key] -= 1
+            if waits[child.key] == 0 and child.key not in failed_keys:
+                heapq.heappush(ready, (-priority[child.key], order[child.key], child))
 
     try:
-        while waiting or running:
-            for key, task in list(waiting.items()):
-                if any(dep.key in failed_keys for dep in task.inputs.values()):
-                    del waiting[key]
-                    failed_keys.add(key)
-                    report.blocked.append((task.name, "an input task failed"))
-                    bar.update(1)
-                elif ready(task):
-                    missing = [d.name for d in task.inputs.values()
-                               if d.key not in whole and store.check(d.stage, d.key) is not None]
-                    del waiting[key]
-                    if missing:
-                        failed_keys.add(key)
-                        report.blocked.append((task.name, f"inputs not computed: {', '.join(missing)}"))
-                        bar.update(1)
-                        continue
-                    spec = task.spec(store.root)
-                    running[executor.submit(_execute_safely, spec, key in forced)] = task
+        while ready or running:
+            while ready and len(running) < limit:
+                _, _, task = heapq.heappop(ready)
+                if task.key in failed_keys:
+                    continue
+                missing = [d.name for d in task.inputs.values()
+                           if d.key not in whole and store.check(d.stage, d.key) is not None]
+                if missing:
+                    block(task, f"inputs not computed: {', '.join(missing)}")
+                    continue
+                running[executor.submit(_execute_safely, task.spec(store.root), task.key in forced)] = task
             if not running:
                 continue
             done, _ = cf.wait(list(running), return_when=cf.FIRST_COMPLETED)
-            for future in done:
+            for future in sorted(done, key=lambda f: order[running[f].key]):
                 task = running.pop(future)
                 result = future.result()
                 bar.update(1)
                 bar.set_postfix_str(task.name, refresh=False)
                 if result["status"] == "failed":
-                    failed_keys.add(task.key)
                     report.failed.append((task.name, result["error"]))
                     log(f"error: {task.name}: {result['error']}")
+                    failed_keys.add(task.key)
+                    for child in children[task.key]:
+                        block(child, "an input task failed")
                     continue
                 whole.add(task.key)
                 report.count(report.computed if result["status"] == "computed" else report.cached, task.stage)
                 for message in result.get("warnings", []):
                     report.warnings.append((task.name, message))
                     log(f"warning: {task.name}: {message}")
+                release(task)
     except KeyboardInterrupt:
         for future in running:
             future.cancel()
@@ -316,10 +348,6 @@ def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None 
         if own_executor:
             executor.shutdown(wait=True, cancel_futures=True)
     return report
-
-
-def _running_key(running: dict, key: str) -> bool:
-    return any(t.key == key for t in running.values())
 
 
 def _progress_bar(total: int, enabled: bool):
@@ -346,32 +374,37 @@ def summary_lines(tasks: list[Task], report: RunReport) -> list[str]:
 
 
 def merge_object_recordings(tasks: list[Task], store: Store, out_dir: Path, experiment: str,
-                            log=lambda message: None) -> list[Path]:
+                            log=lambda message: None, jobs: int = 1) -> list[Path]:
     """One ``<object>.rrd`` under ``out_dir`` holding every present task recording of that object,
-    and ``aggregate.rrd`` with the run's tables and plots."""
+    and ``aggregate.rrd`` with the run's tables and plots; ``jobs`` merges at a time (each
+    is a ``rerun rrd route`` process)."""
     by_object: dict[str, list[Path]] = {}
     for task in tasks:
         rrd = store.path(task.stage, task.key) / "recording.rrd"
         if rrd.is_file():
             by_object.setdefault(task.label.get("object", task.stage), []).append(rrd)
-    written = []
-    for obj, paths in by_object.items():
+
+    def merge(obj: str, paths: list[Path]) -> Path | None:
         target = out_dir / f"{obj}.rrd"
-        log(f"merging {len(paths)} recordings of {obj}")
         # the merged file is remade only when the set of task recordings changed
         sources = target.with_name(f".{obj}.rrd.sources")
         listing = canonical_json([experiment] + [str(p.parent.relative_to(store.root)) for p in paths])
-        if not (target.is_file() and sources.is_file() and sources.read_text() == listing):
-            try:
-                recording.merge_recordings(paths, target, recording_id=f"{experiment}/{obj}")
-            except RuntimeError as exc:
-                log(f"warning: {exc}")
-                continue
-            tmp = sources.with_name(f"{sources.name}.{os.getpid()}.tmp")
-            tmp.write_text(listing)
-            os.replace(tmp, sources)
-        written.append(target)
-    return written
+        if target.is_file() and sources.is_file() and sources.read_text() == listing:
+            return target
+        log(f"merging {len(paths)} recordings of {obj}")
+        try:
+            recording.merge_recordings(paths, target, recording_id=f"{experiment}/{obj}")
+        except RuntimeError as exc:
+            log(f"warning: {exc}")
+            return None
+        tmp = sources.with_name(f"{sources.name}.{os.getpid()}.{threading.get_ident()}.tmp")
+        tmp.write_text(listing)
+        os.replace(tmp, sources)
+        return target
+
+    with cf.ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        merged = list(pool.map(lambda item: merge(*item), by_object.items()))
+    return [path for path in merged if path is not None]
 
 
 def relative(path: Path) -> str:

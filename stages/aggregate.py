@@ -30,7 +30,7 @@ HAND_ORDER = ("net", "hexapus", "two_finger", "schunk_sdh", "anthropomorphic")  
 RESULT_COLUMNS = ["object", "scale", "sample", "hand", "cage", "sphere_score_pi", "winding_pi",
                   "winding_paper_pi", "total_curvature_pi", "sphere_vertex", "circle_vertex", "genus", "passed",
                   "fell", "final_distance", "displacement",
-                  "contact_steps"]
+                  "contact_steps", "steps", "decided_by"]
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -49,7 +49,8 @@ def results_table(scores: list[dict], verifies: list[dict]) -> pd.DataFrame:
 
     scores : dicts with object, sample, scale, best_sphere_score_pi, best_winding_pi,
         total_curvature_pi, genus. verifies : dicts with object, sample, scale, hand,
-        cage, passed, fell, final_distance, displacement, contact_steps."""
+        cage, passed, fell, final_distance, displacement, contact_steps, steps (simulated),
+        decided_by (why the simulation stopped: floor, reach or end)."""
     by_task = {(s["object"], s["sample"], float(s["scale"])): s for s in scores}
     rows = []
     covered = set()
@@ -65,7 +66,8 @@ def results_table(scores: list[dict], verifies: list[dict]) -> pd.DataFrame:
                      "circle_vertex": s.get("best_circle_vertex"), "genus": s.get("genus"),
                      "passed": bool(v["passed"]), "fell": bool(v.get("fell", False)),
                      "final_distance": v.get("final_distance"), "displacement": v.get("displacement"),
-                     "contact_steps": v.get("contact_steps")})
+                     "contact_steps": v.get("contact_steps"), "steps": v.get("steps"),
+                     "decided_by": v.get("decided_by", "end")})
     for key, s in by_task.items():
         if key not in covered:
             rows.append({"object": key[0], "scale": key[2], "sample": int(key[1]), "hand": "", "cage": "",

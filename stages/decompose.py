@@ -220,27 +220,8 @@ def decomposition_stats(parts: list[tuple[np.ndarray, np.ndarray]], vertices: np
 
 
 # --------------------------------------------------------------------------- runner
-SOURCES = ("geocage/meshio.py", "geocage/recording.py")
+SOURCES = ("geocage/meshio.py", "geocage/recording.py", "geocage/parts.py")
 LIBRARIES = ("coacd", "open3d")
-
-
-def save_parts(path, parts: list[tuple[np.ndarray, np.ndarray]]) -> None:
-    """Convex parts as one npz (no pickle): concatenated vertices and faces with offsets."""
-    vertex_offsets = np.cumsum([0] + [len(v) for v, _ in parts])
-    face_offsets = np.cumsum([0] + [len(f) for _, f in parts])
-    with open(path, "wb") as handle:
-        np.savez(handle, vertices=np.concatenate([v for v, _ in parts]),
-                 faces=np.concatenate([f for _, f in parts]),
-                 vertex_offsets=vertex_offsets, face_offsets=face_offsets)
-
-
-def load_parts(path) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Inverse of :func:`save_parts`."""
-    with np.load(path, allow_pickle=False) as data:
-        vertices, faces = data["vertices"], data["faces"]
-        vo, fo = data["vertex_offsets"], data["face_offsets"]
-        return [(vertices[vo[i]:vo[i + 1]].astype(np.float64), faces[fo[i]:fo[i + 1]].astype(np.int64))
-                for i in range(len(vo) - 1)]
 
 
 def run(ctx) -> dict:
@@ -248,6 +229,7 @@ def run(ctx) -> dict:
 
     from geocage import recording
     from geocage.meshio import read_ply, write_ply
+    from geocage.parts import save_parts
 
     vertices, faces = read_ply(ctx.inputs["original"] / "mesh.ply")
     start = time.perf_counter()

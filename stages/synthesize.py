@@ -20,6 +20,8 @@ on that triangle in float64.
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -226,11 +228,31 @@ class ConvexUnionQuery:
         return np.where(inside, -distance, distance)
 
 
+_QUERIES: dict[str, SurfaceQuery] = {}
+
+
+def surface_query(vertices: np.ndarray, faces: np.ndarray) -> SurfaceQuery:
+    """A :class:`SurfaceQuery` of the mesh, kept for the next call with the same mesh (a
+    worker places every hand of an object on the same original mesh; queries do not
+    change it). At most 8 meshes are kept."""
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    digest = hashlib.sha256(np.asarray(vertices.shape + faces.shape, dtype=np.int64).tobytes())
+    digest.update(vertices.tobytes())
+    digest.update(faces.tobytes())
+    key = digest.hexdigest()
+    if key not in _QUERIES:
+        if len(_QUERIES) >= 8:
+            _QUERIES.pop(next(iter(_QUERIES)))
+        _QUERIES[key] = SurfaceQuery(vertices, faces)
+    return _QUERIES[key]
+
+
 def closest_surface_points(object_vertices: np.ndarray, object_faces: np.ndarray,
                            points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One-shot :meth:`SurfaceQuery.closest`: nearest points (n, 3), outward unit
     normals (n, 3) and distances (n,) of ``points`` (n, 3) on the mesh."""
-    return SurfaceQuery(object_vertices, object_faces).closest(points)
+    return surface_query(object_vertices, object_faces).closest(points)
 
 
 def net_of_points(object_vertices: np.ndarray, object_faces: np.ndarray, points: np.ndarray, *,
@@ -298,7 +320,7 @@ def net_of_points(object_vertices: np.ndarray, object_faces: np.ndarray, points:
     if step <= 0:
         raise ValueError(f"step must be > 0, got {step}")
 
-    surface = SurfaceQuery(object_vertices, object_faces)
+    surface = surface_query(object_vertices, object_faces)
     hulls = ConvexUnionQuery(parts) if parts is not None else None
     base, normals, _ = surface.closest(points)
 
@@ -400,7 +422,7 @@ def hand_base_pose(point: np.ndarray, normal: np.ndarray, axis: np.ndarray | Non
 
 
 # --------------------------------------------------------------------------- runner
-SOURCES = ("geocage/meshio.py", "geocage/recording.py", "geocage/physics.py", "stages/decompose.py",
+SOURCES = ("geocage/meshio.py", "geocage/recording.py", "geocage/physics.py", "geocage/parts.py",
            "geocage/hands.py", "geocage/grasping.py", "geocage/closing.py", "data/hands/hexapus.yaml", "data/hands/two_finger.yaml",
            "data/hands/schunk_sdh.yaml", "data/hands/anthropomorphic.yaml")
 LIBRARIES = ("numpy", "scipy", "open3d", "pybullet")
@@ -426,7 +448,7 @@ def run(ctx) -> dict:
 
     from geocage import recording
     from geocage.meshio import read_ply
-    from stages.decompose import load_parts
+    from geocage.parts import load_parts
 
     label, params = ctx.label, ctx.params
     cage, hand = label["cage"], label["hand"]

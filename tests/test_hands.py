@@ -395,7 +395,10 @@ def test_a_hand_left_open_fails():
     opened = dict(grasp, joint_angles=[grasp["preshape"][name] for name in grasp["joint_names"]])
     for seed in (0, 1):
         result = verify_grasp(parts, articulated_hand_builder(opened), METRES_PER_UNIT, seed)
-        assert not result["passed"] and result["fell"], result
+        assert not result["passed"] and result["decided_by"] in ("floor", "reach"), result
+    # run to the end, the object lands on the floor
+    result = verify_grasp(parts, articulated_hand_builder(opened), METRES_PER_UNIT, 0, stop="end")
+    assert not result["passed"] and result["fell"], result
 
 
 def test_a_hand_closed_round_a_bar_holds_it_without_friction():
@@ -421,4 +424,6 @@ def test_a_hand_on_the_wrong_side_fails():
     wrong = dict(grasp, base_orientation=turned.as_quat().tolist(), base_position=lifted.tolist())
     for seed in (0, 1):
         result = verify_grasp(parts, articulated_hand_builder(wrong), METRES_PER_UNIT, seed)
-        assert not result["passed"] and result["fell"], result
+        assert not result["passed"] and result["decided_by"] in ("floor", "reach"), result
+    result = verify_grasp(parts, articulated_hand_builder(wrong), METRES_PER_UNIT, 0, stop="end")
+    assert not result["passed"] and result["fell"], result

@@ -15,7 +15,7 @@ from geocage import physics
 from stages.decompose import decompose_mesh, decomposition_stats
 from stages.synthesize import (SurfaceQuery, closest_point_on_triangles, hand_base_pose,
                                net_of_points)
-from stages.verify import rotation_schedule, verify_grasp
+from stages.verify import rotation_schedule, verify_grasp  # the stage re-exports geocage.shake's
 
 # Scale 1 with the Schunk finger length: bounding radius F_l / pi ~ 4.9 cm.
 METRES_PER_UNIT = 0.155 / np.pi
@@ -281,9 +281,9 @@ def test_rotation_schedule_turns_by_angle_about_random_axes():
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_without_a_hand_the_object_falls(seed):
-    result = verify_grasp(ball_parts(), None, METRES_PER_UNIT, seed)
+    result = verify_grasp(ball_parts(), None, METRES_PER_UNIT, seed, stop="end")  # every step
     assert result["fell"] and not result["passed"]
-    assert result["contact_steps"] == 0 and result["steps"] == 1000
+    assert result["contact_steps"] == 0 and result["steps"] == 1000 and result["decided_by"] == "end"
     assert result["object_pose"]["position"][2] < -1.9  # on the floor 2 m below
 
 
@@ -309,7 +309,11 @@ def test_a_net_on_one_side_of_a_flat_box_cannot_hold_it(seed):
     # the box rests on the net (a tray) until the rotations tip it off
     result = verify_grasp([(box.vertices, box.faces)], net, METRES_PER_UNIT, seed)
     assert result["contact_steps"] > 50
-    assert result["fell"] and not result["passed"]
+    # the run stops once the box is out of the net's reach for good ...
+    assert not result["passed"] and result["decided_by"] == "reach" and result["steps"] < 1000
+    # ... and run to the end, the box lands on the floor
+    full = verify_grasp([(box.vertices, box.faces)], net, METRES_PER_UNIT, seed, stop="end")
+    assert full["fell"] and not full["passed"]
 
 
 def test_the_same_task_replays_exactly():
