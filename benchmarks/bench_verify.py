@@ -14,9 +14,15 @@ For a representative set of the default experiment's verify tasks (every hand, s
   ``passed`` must equal the stage's;
 * **bare**: the same bodies (built once more, not timed) stepped with
   ``stepSimulation`` alone as many steps as the stage simulated: no contact queries, no
-  hold motion, no logging, no Python work between steps.
+  hold motion, no logging, no Python work between steps; and **bare_full**, the same
+  for all the scheduled steps (what Bullet alone needs for the paper's whole test).
 
-``overhead = stage / bare`` is what the project adds to Bullet's own stepping. Also
+``overhead = stage / bare`` is what the project adds to Bullet's own stepping (for a run
+stopped early, mostly the fixed cost of building the bodies and writing the result);
+``vs_full_bare = stage / bare_full`` compares the task with the full test in bare
+Bullet. Tasks run one after the other in this process, as in a pipeline worker, after a
+warm-up that leaves hulls and hand files in memory as a worker has them from its second
+task of an object and scale on (the first costs 0.1-0.4 s more). Also
 written: the simulated and scheduled steps, why the run stopped, and the largest drift
 of the hand's reference point from its target in the full run (the margin the early
 stop allows for, ``geocage/shake.py``). Run the default experiment first
@@ -72,7 +78,7 @@ def pick_tasks(tasks, results: pd.DataFrame, per_cell: int) -> list:
 
 
 def bare_stepping(parts, hand, metres_per_unit: float, steps: int, options: dict) -> tuple[float, float]:
-    """Seconds to build the scene (not stepped) and seconds of ``steps`` bare steps."""
+    """Seconds to build the scene (not timed as stepping) and seconds of ``steps`` bare steps."""
     started = time.perf_counter()
     with physics.simulation(gravity=options["gravity"], time_step=options["time_step"],
                             solver_iterations=options["solver_iterations"],
@@ -87,6 +93,29 @@ def bare_stepping(parts, hand, metres_per_unit: float, steps: int, options: dict
         for _ in range(steps):
             step(physicsClientId=client)
         return setup, time.perf_counter() - started
+
+
+def warm_up(chosen, store: Store) -> None:
+    """Fill the worker's in-memory caches as a pipeline worker has them after its first
+    task of each object and scale (hulls, insets, mass properties; hand files), so the
+    figures are those of the other tasks; the cold first task costs 0.1-0.4 s more."""
+    from geocage.hands import load_hand
+
+    seen = set()
+    for task in chosen:
+        dep = task.inputs["grasp"]
+        grasp = json.loads((store.path(dep.stage, dep.key) / "grasp.json").read_text())
+        parts_dep = task.inputs["parts"]
+        key = (parts_dep.key, grasp["metres_per_unit"])
+        if key not in seen:
+            seen.add(key)
+            parts = load_parts(store.path(parts_dep.stage, parts_dep.key) / "parts.npz")
+            with physics.simulation() as client:
+                physics.create_convex_body(client, parts, metres_per_unit=grasp["metres_per_unit"],
+                                           density=task.params["density"], friction=task.params["friction"],
+                                           inset_margin=task.params["inset_margin"])
+        if grasp["hand"] != "net":
+            load_hand(grasp["hand"])
 
 
 def time_task(task, store: Store, scratch: Path) -> dict:
@@ -115,11 +144,18 @@ def time_task(task, store: Store, scratch: Path) -> dict:
     positions = full["timeline"]["hand_position"]
     drift = float(np.linalg.norm(positions - positions[0], axis=1).max()) if task.label["hand"] else 0.0
     setup, bare = bare_stepping(parts, verify_stage.hand_of(grasp, params), mpu, result["steps"], options)
+    if result["steps"] < result["scheduled_steps"]:
+        _, bare_full = bare_stepping(parts, verify_stage.hand_of(grasp, params), mpu, result["scheduled_steps"],
+                                     options)
+    else:
+        bare_full = bare
     return {**{k: task.label[k] for k in ("object", "scale", "sample", "hand", "cage")},
             "passed": result["passed"], "passed_end": full["passed"], "decided_by": result["decided_by"],
             "steps": result["steps"], "scheduled_steps": result["scheduled_steps"],
             "stage_s": round(stage_time, 4), "end_s": round(end_time, 4), "bare_s": round(bare, 4),
-            "setup_s": round(setup, 4), "overhead": round(stage_time / max(bare, 1e-9), 3),
+            "bare_full_s": round(bare_full, 4), "setup_s": round(setup, 4),
+            "overhead": round(stage_time / max(bare, 1e-9), 3),
+            "vs_full_bare": round(stage_time / max(bare_full, 1e-9), 3),
             "max_drift_mm": round(1000 * drift, 3)}
 
 
@@ -139,6 +175,7 @@ def main() -> None:
     missing = [t.name for t in chosen for dep in t.inputs.values() if store.check(dep.stage, dep.key) is not None]
     if missing:
         raise SystemExit(f"inputs not cached for {len(missing)} task(s), e.g. {missing[0]}: run the pipeline first")
+    warm_up(chosen, store)
     rows = []
     with tempfile.TemporaryDirectory(prefix="geocage_bench_verify_") as scratch:
         for number, task in enumerate(chosen, 1):
@@ -153,6 +190,9 @@ def main() -> None:
     flips = table[table.passed != table.passed_end]
     print(f"passed differs between stop=decided and stop=end in {len(flips)} task(s)")
     summary = table.groupby("hand").agg(tasks=("stage_s", "size"), median_overhead=("overhead", "median"),
+                                        median_vs_full_bare=("vs_full_bare", "median"),
+                                        median_overhead_run_to_end=("overhead", lambda x: x[
+                                            table.loc[x.index, "decided_by"] == "end"].median()),
                                         median_stage_s=("stage_s", "median"), max_stage_s=("stage_s", "max"),
                                         median_end_s=("end_s", "median"), median_setup_s=("setup_s", "median"),
                                         max_drift_mm=("max_drift_mm", "max"))

@@ -390,18 +390,17 @@ def _shake(scene: Scene, schedule: np.ndarray, settle_steps: int, *, gravity: fl
     reach_floor = scene.reference_position[2] - scene.hand_reach - reach_margin - scene.object_radius
     decide = stop == "decided"
     reference = scene.reference_position.tolist()
+    # the hold is moved only when its target changes (not while a motion holds still)
+    moves = np.ones(total, dtype=bool)
+    moves[1:] = np.any(targets[1:] != targets[:-1], axis=1)
     fell = False
     decided_by = "end"
-    previous = None
     steps = total
     for index in range(total):
-        if hand is not None:
-            target = targets[index]
-            if previous is None or not np.array_equal(target, previous):
-                p.changeConstraint(scene.constraint, jointChildPivot=reference,
-                                   jointChildFrameOrientation=target.tolist(),
-                                   maxForce=scene.max_force, physicsClientId=client)
-                previous = target
+        if hand is not None and moves[index]:
+            p.changeConstraint(scene.constraint, jointChildPivot=reference,
+                               jointChildFrameOrientation=targets[index].tolist(),
+                               maxForce=scene.max_force, physicsClientId=client)
         p.stepSimulation(physicsClientId=client)
         position, orientation = p.getBasePositionAndOrientation(obj, physicsClientId=client)
         object_base[index + 1] = (*position, *orientation)

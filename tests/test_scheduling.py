@@ -1,0 +1,79 @@
+"""Which task starts first, and when a pool of workers is not worth starting."""
+
+from __future__ import annotations
+
+import pytest
+
+from conftest import ROOT
+from geocage import scheduling
+from geocage.cache import Store
+from geocage.params import load_params
+from geocage.workflow import build_graph, run_graph
+
+
+def default_graph():
+    params, base = load_params(ROOT / "params.yaml")
+    return build_graph(params, base)
+
+
+def test_bottom_level_starts_the_long_chains_first():
+    tasks = default_graph()
+    level = scheduling.bottom_levels(tasks)
+    by_stage = {}
+    for task in tasks:
+        by_stage.setdefault(task.stage, []).append(level[task.key])
+    # CoACD feeds every grasp of its object: it outranks a whole noise -> remesh chain
+    assert min(by_stage["decompose"]) > max(by_stage["noise"])
+    # a task always ranks above what it feeds
+    for task in tasks:
+        for dep in task.inputs.values():
+            assert level[dep.key] > level[task.key]
+    # closed nets at scale 1 are the longest verify tasks
+    closed = [level[t.key] for t in tasks if t.stage == "verify" and t.label["hand"] == "net"
+              and t.label["scale"] == 1.0]
+    others = [level[t.key] for t in tasks if t.stage == "verify" and t.label["hand"] != "net"]
+    assert min(closed) > max(others)
+
+
+def test_auto_jobs_starts_no_pool_for_a_handful_of_short_tasks():
+    tasks = default_graph()
+    scores = [t for t in tasks if t.stage == "scores"][:3]
+    assert scheduling.auto_jobs(scores, cores=2) == 1
+    assert scheduling.auto_jobs(tasks, cores=2) == 2
+    assert scheduling.auto_jobs(tasks, cores=1) == 1
+
+
+def test_the_pool_runs_ready_tasks_by_priority(tmp_path, monkeypatch):
+    """With one worker slot the order of computation is the order of bottom levels."""
+    from geocage import workflow
+
+    tasks = [t for t in default_graph() if t.stage in ("load", "noise", "decompose")][:9]
+    started = []
+
+    def fake_execute(spec, force):
+        started.append(spec["stage"])
+        return {"status": "computed", "wall_time": 0.0, "warnings": []}
+
+    monkeypatch.setattr(workflow, "_execute_safely", fake_execute)
+    report = run_graph(tasks, Store(tmp_path / "store"), jobs=1, progress=False)
+    assert report.ok
+    # per object: load first (everything needs it), then decompose (20 s estimated) before its noise tasks
+    for first, second in zip(started, started[1:]):
+        if first == "noise":
+            assert second != "decompose"
+    assert started[0] == "load" and started.index("decompose") < started.index("noise")
+
+
+@pytest.mark.parametrize("value, expected", [("auto", None), ("3", 3)])
+def test_jobs_takes_a_number_or_auto(value, expected):
+    import pipeline
+
+    assert pipeline.parse_args(["--jobs", value]).jobs == expected
+
+
+def test_jobs_rejects_zero(capsys):
+    import pipeline
+
+    with pytest.raises(SystemExit):
+        pipeline.parse_args(["--jobs", "0"])
+    assert "must be >= 1 or auto" in capsys.readouterr().err
