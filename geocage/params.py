@@ -288,8 +288,11 @@ def _apply_override(data: dict, keys: list[str], value: object, text: str) -> No
     node[keys[-1]] = value
 
 
-def _format_validation_error(exc: ValidationError, source: str) -> str:
-    lines = [f"{source}: invalid parameters"]
+def _format_validation_error(exc: ValidationError, source: str, overridden: dict[str, str] | None = None) -> str:
+    """One line per problem; a problem with a key set by ``-P`` names that override
+    (``overridden``: dotted key -> the override's text), the others the file."""
+    overridden = overridden or {}
+    lines = [f"{source}{' with -P overrides' if overridden else ''}: invalid parameters"]
     for err in exc.errors():
         loc = ".".join(str(p) for p in err["loc"])
         got = err.get("input")
@@ -297,7 +300,9 @@ def _format_validation_error(exc: ValidationError, source: str) -> str:
         msg = err["msg"]
         if err["type"] == "extra_forbidden":
             msg = "unknown key"
-        lines.append(f"  {loc}: {msg}{got_text}")
+        origin = next((text for key, text in overridden.items() if loc == key or loc.startswith(key + ".")), None)
+        where = f"-P {origin}: " if origin is not None else ""
+        lines.append(f"  {where}{loc}: {msg}{got_text}")
     return "\n".join(lines)
 
 
@@ -317,13 +322,15 @@ def load_params(path: Path | str, overrides: list[str] = ()) -> tuple[Params, Pa
     if not isinstance(data, dict):
         raise ParamsError(f"{path}: top level must be a mapping of sections")
     data = copy.deepcopy(data)
+    overridden = {}
     for text in overrides:
         keys, value = parse_override(text)
         _apply_override(data, keys, value, text)
+        overridden[".".join(keys)] = text
     try:
         params = Params.model_validate(data)
     except ValidationError as exc:
-        raise ParamsError(_format_validation_error(exc, str(path))) from None
+        raise ParamsError(_format_validation_error(exc, str(path), overridden)) from None
     base = path.resolve().parent
     _check_objects(params, base, path)
     return params, base

@@ -394,8 +394,8 @@ def merge_object_recordings(tasks: list[Task], store: Store, out_dir: Path, expe
         log(f"merging {len(paths)} recordings of {obj}")
         try:
             recording.merge_recordings(paths, target, recording_id=f"{experiment}/{obj}")
-        except RuntimeError as exc:
-            log(f"warning: {exc}")
+        except (RuntimeError, OSError) as exc:  # no rerun tool, a stalled merge: the tables still get published
+            log(f"warning: the recordings of {obj} were not merged: {exc}")
             return None
         tmp = sources.with_name(f"{sources.name}.{os.getpid()}.{threading.get_ident()}.tmp")
         tmp.write_text(listing)

@@ -199,3 +199,31 @@ def test_scores_stage_writes_rankings_balls_and_recordings(tmp_path):
         base = f"/scores/k01/s{scale:g}"
         for name in ("sphere_score", "winding", "best_S2/1", "best_S2/5", "best_S1/1", "best_S1/path"):
             assert f"{base}/{name}" in entities, entities
+
+
+def test_a_bad_override_is_named_not_the_file(tmp_path, capsys):
+    params = write_params(tmp_path, ["cup"])
+    assert run_pipeline(params, tmp_path / "derived", "-P", "noise.sigma=0.02", "-P", "noise.sigmaa=0.1") == 2
+    err = capsys.readouterr().err
+    assert "-P noise.sigmaa=0.1: noise.sigmaa: unknown key" in err
+    assert "noise.sigma=0.02" not in err  # the good override is not blamed
+
+
+def test_a_failed_recording_merge_is_a_warning(tmp_path, monkeypatch):
+    from geocage import recording, workflow
+    from geocage.cache import Store, Task
+
+    task = Task("load", {"object": "cup"}, {"x": 1})
+    folder = Store(tmp_path / "store").path("load", task.key)
+    folder.mkdir(parents=True)
+    (folder / "recording.rrd").write_bytes(b"")
+
+    def broken(*args, **kwargs):
+        raise FileNotFoundError("rerun: no such file")
+
+    monkeypatch.setattr(recording, "merge_recordings", broken)
+    messages = []
+    merged = workflow.merge_object_recordings([task], Store(tmp_path / "store"), tmp_path / "out", "x",
+                                              log=messages.append)
+    assert merged == []
+    assert any("warning: the recordings of cup were not merged" in m for m in messages)
