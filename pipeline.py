@@ -13,12 +13,13 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 from pathlib import Path
 
 from geocage.cache import Store
 from geocage.params import PROJECT_ROOT, ParamsError, load_params
-from geocage.workflow import STAGES, RunReport, build_graph, merge_object_recordings, plan, \
+from geocage.workflow import STAGES, RunReport, Terminated, build_graph, merge_object_recordings, plan, \
     publish_reports, relative, run_graph, select, summary_lines
 
 
@@ -48,6 +49,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.force and args.force not in STAGES:
         parser.error(f"--force: unknown stage {args.force!r} (choose from {', '.join(STAGES)})")
     return args
+
+
+def _terminate(signum, frame) -> None:
+    raise Terminated()
 
 
 def _jobs(text: str) -> int | None:
@@ -117,13 +122,19 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: cannot reach the Dask scheduler at {args.scheduler}: {exc}", file=sys.stderr)
             return 2
         executor = client.get_executor()
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         report = run_graph(tasks, store, force_stages=force, jobs=args.jobs, executor=executor,
                            progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr))
+    except Terminated:
+        print("terminated (SIGTERM): workers stopped, finished artefacts are kept; rerun to continue",
+              file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
-        print("interrupted: finished artefacts are kept; rerun to continue", file=sys.stderr)
+        print("interrupted: workers stopped, finished artefacts are kept; rerun to continue", file=sys.stderr)
         return 130
     finally:
+        signal.signal(signal.SIGTERM, previous)
         if client is not None:
             client.close()
     for path in merge_object_recordings(tasks, store, Path(args.reports) / "recordings", params.experiment.name,

@@ -12,12 +12,14 @@ a pool of worker processes; a failed task blocks only the tasks that need its ou
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import hashlib
 import heapq
 import importlib
 import multiprocessing
 import os
 import shutil
+import signal
 import sys
 import threading
 import time
@@ -284,7 +286,8 @@ def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None 
     if executor is None:
         # spawn, not fork: the parent has rerun's threads running, and fork copies locks held by them
         executor = _InlineExecutor() if jobs <= 1 else cf.ProcessPoolExecutor(
-            max_workers=jobs, mp_context=multiprocessing.get_context("spawn"))
+            max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
+            initializer=_worker_started, initargs=(os.getpid(),))
     limit = max(jobs, 1) if own_executor else len(todo) + 1  # a Dask cluster schedules by itself
     bar = _progress_bar(len(todo), progress)
 
@@ -339,15 +342,60 @@ def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None 
                     report.warnings.append((task.name, message))
                     log(f"warning: {task.name}: {message}")
                 release(task)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # Ctrl-C, or SIGTERM through pipeline.py's handler (Terminated)
         for future in running:
             future.cancel()
+        if own_executor and isinstance(executor, cf.ProcessPoolExecutor):
+            _stop_workers(executor, store, list(running.values()))
         raise
     finally:
         bar.close()
         if own_executor:
             executor.shutdown(wait=True, cancel_futures=True)
     return report
+
+
+class Terminated(KeyboardInterrupt):
+    """The run was asked to stop (SIGTERM)."""
+
+
+def _stop_workers(executor: cf.ProcessPoolExecutor, store: Store, running: list[Task]) -> None:
+    """Terminate the pool's workers now (their tasks are lost, finished artefacts are
+    kept) and remove the work folders they left."""
+    workers = list(getattr(executor, "_processes", {}).values())
+    for process in workers:
+        with contextlib.suppress(OSError, ValueError):
+            process.terminate()
+    for process in workers:
+        with contextlib.suppress(OSError, ValueError, AssertionError):
+            process.join(5.0)
+    pids = {process.pid for process in workers}
+    for task in running:
+        for work in (store.root / task.stage / ".tmp").glob(f"{task.key}.*"):
+            if work.name.split(".")[1] in {str(pid) for pid in pids}:
+                shutil.rmtree(work, ignore_errors=True)
+
+
+def _worker_started(parent: int) -> None:
+    """Initializer of the pool's workers: a worker exits within about a second of the
+    pipeline's process dying, however it died (SIGKILL, the out-of-memory killer). On
+    Linux the kernel sends it SIGTERM then (PR_SET_PDEATHSIG); everywhere a thread
+    checks once a second that its parent is still the pipeline's process."""
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), name="geocage-parent-watch", daemon=True).start()
+
+
+def _watch_parent(parent: int) -> None:
+    while True:
+        time.sleep(1.0)
+        if os.getppid() != parent:
+            os._exit(1)
 
 
 def _progress_bar(total: int, enabled: bool):
