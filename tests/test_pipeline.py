@@ -227,3 +227,18 @@ def test_a_failed_recording_merge_is_a_warning(tmp_path, monkeypatch):
                                               log=messages.append)
     assert merged == []
     assert any("warning: the recordings of cup were not merged" in m for m in messages)
+
+
+def test_stdout_holds_only_the_pipelines_own_output(tmp_path):
+    """PyBullet's import banner goes to stderr, in the pipeline and in its workers."""
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    params = write_params(tmp_path, ["cup"])
+    result = subprocess.run([sys.executable, str(ROOT / "pipeline.py"), "--params", str(params), "--store",
+                             str(tmp_path / "derived"), "--dry-run"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert "pybullet build time" not in result.stdout
+    assert result.stdout.splitlines()[-1].startswith("aggregate: 1 to compute")
