@@ -225,11 +225,20 @@ class RunReport:
 
 
 def select(tasks: list[Task], until: str | None = None, only: str | None = None) -> list[Task]:
+    """The tasks of a run, in graph order: ``only`` STAGE's tasks; ``until`` STAGE's tasks
+    and exactly the tasks they need (their inputs, transitively), as ``dvc repro STAGE``
+    or a Snakemake target does (``--until scores`` runs no convex decomposition)."""
     if only:
         return [t for t in tasks if t.stage == only]
     if until:
-        last = STAGES.index(until)
-        return [t for t in tasks if STAGES.index(t.stage) <= last]
+        needed: set[str] = set()
+        stack = [t for t in tasks if t.stage == until]
+        while stack:
+            task = stack.pop()
+            if task.key not in needed:
+                needed.add(task.key)
+                stack.extend(task.inputs.values())
+        return [t for t in tasks if t.key in needed]
     return list(tasks)
 
 

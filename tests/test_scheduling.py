@@ -77,3 +77,34 @@ def test_jobs_rejects_zero(capsys):
     with pytest.raises(SystemExit):
         pipeline.parse_args(["--jobs", "0"])
     assert "must be >= 1 or auto" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("until, stages", [
+    ("scores", {"load", "noise", "reconstruct", "remesh", "scores"}),  # no CoACD: scores never reads it
+    ("decompose", {"load", "decompose"}),  # and no noise -> remesh chains
+    ("verify", {"load", "noise", "reconstruct", "remesh", "decompose", "scores", "synthesize", "verify"}),
+])
+def test_until_runs_a_stage_and_exactly_what_it_needs(until, stages):
+    from geocage.workflow import select
+
+    tasks = default_graph()
+    chosen = select(tasks, until=until)
+    assert {t.stage for t in chosen} == stages
+    keys = {t.key for t in chosen}
+    for task in chosen:  # closed under inputs, and in graph order
+        assert all(dep.key in keys for dep in task.inputs.values())
+    order = [t.key for t in tasks if t.key in keys]
+    assert [t.key for t in chosen] == order
+    assert len([t for t in chosen if t.stage == until]) == len([t for t in tasks if t.stage == until])
+
+
+def test_until_scores_dry_run_lists_no_decompose(tmp_path, capsys):
+    import pipeline
+
+    from conftest import write_params
+
+    params = write_params(tmp_path, ["cup"], samples=2)
+    assert pipeline.main(["--params", str(params), "--store", str(tmp_path / "derived"), "--until", "scores",
+                          "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "scores: 2 to compute" in out and "decompose" not in out
