@@ -99,15 +99,25 @@ def main(argv: list[str] | None = None) -> int:
         report = RunReport()
         todo = plan(tasks, store, force, report)
         todo_keys = {t.key for t in todo}
+        selected = {t.key for t in tasks}
+        # an input outside the selection (--only) that is not cached blocks its task, and so on down
+        blocked: set[str] = set()
         for task in todo:
-            print(f"would compute {task.name} -> {relative(store.path(task.stage, task.key))}")
+            missing = [d.name for d in task.inputs.values()
+                       if (d.key not in selected and store.check(d.stage, d.key) is not None) or d.key in blocked]
+            if missing:
+                blocked.add(task.key)
+                print(f"would not run {task.name}: needs {', '.join(missing)}, not cached")
+            else:
+                print(f"would compute {task.name} -> {relative(store.path(task.stage, task.key))}")
         for name, problem in report.damaged:
             print(f"damaged: {name}: {problem}")
         for stage in STAGES:
             stage_tasks = [t for t in tasks if t.stage == stage]
             if stage_tasks:
-                n = sum(t.key in todo_keys for t in stage_tasks)
-                print(f"{stage}: {n} to compute, {len(stage_tasks) - n} cached")
+                n = sum(t.key in todo_keys and t.key not in blocked for t in stage_tasks)
+                b = sum(t.key in blocked for t in stage_tasks)
+                print(f"{stage}: {n} to compute, {len(stage_tasks) - n - b} cached" + (f", {b} blocked" if b else ""))
         return 0
 
     store.clean_tmp()
@@ -153,6 +163,10 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         for name, error in report.failed:
             print(f"  FAILED {name}: {error}", file=sys.stderr)
+        for name, reason in report.blocked[:20]:
+            print(f"  not run {name}: {reason}", file=sys.stderr)
+        if len(report.blocked) > 20:
+            print(f"  ... and {len(report.blocked) - 20} more not run", file=sys.stderr)
         return 1
     return 0
 

@@ -327,7 +327,7 @@ def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None 
                 missing = [d.name for d in task.inputs.values()
                            if d.key not in whole and store.check(d.stage, d.key) is not None]
                 if missing:
-                    block(task, f"inputs not computed: {', '.join(missing)}")
+                    block(task, f"needs {', '.join(missing)}, not cached")
                     continue
                 running[executor.submit(_execute_safely, task.spec(store.root), task.key in forced)] = task
             if not running:

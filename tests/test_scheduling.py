@@ -108,3 +108,19 @@ def test_until_scores_dry_run_lists_no_decompose(tmp_path, capsys):
                           "--dry-run"]) == 0
     out = capsys.readouterr().out
     assert "scores: 2 to compute" in out and "decompose" not in out
+
+
+def test_only_names_each_missing_input_in_the_run_and_the_dry_run(tmp_path, capsys):
+    import pipeline
+
+    from conftest import write_params
+
+    params = write_params(tmp_path, ["cup"])
+    common = ["--params", str(params), "--store", str(tmp_path / "derived"), "--only", "scores", "--no-progress"]
+    assert pipeline.main([*common, "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "would not run scores[cup, 1, 1]: needs remesh[cup, 1], not cached" in out
+    assert "scores: 0 to compute, 0 cached, 1 blocked" in out
+    assert pipeline.main(common) == 1
+    err = capsys.readouterr().err
+    assert "not run scores[cup, 1, 1]: needs remesh[cup, 1], not cached" in err
