@@ -64,3 +64,18 @@ def test_two_pipelines_on_one_cache_compute_each_task_once(tmp_path):
     artefacts = list(Store(store).iter_artefacts())
     assert len(artefacts) == 10
     assert all(Store(store).check(stage, key) is None for stage, key in artefacts)
+
+
+def test_every_stage_forced_twice_gives_the_same_bytes_articulated_hands_included(tmp_path):
+    """No artefact holds a timing, a host, a pid or a path: recomputing every stage gives
+    every artefact file byte for byte (meta.json holds the timings; recordings carry
+    Rerun's own timestamps)."""
+    extra = dict(SMALL, hands={"S2": ["net", "schunk_sdh"], "S1": ["net", "two_finger"]})
+    params = write_params(tmp_path, ["cup"], samples=1, extra=extra)
+    store = tmp_path / "derived"
+    assert run_pipeline(params, store, reports=tmp_path / "reports") == 0
+    first = _artefact_bytes(store)
+    grasps = [name for name in first if name.startswith("synthesize/") and name.endswith("grasp.json")]
+    assert len(grasps) == 4  # net S2 and S1, SDH S2, 2-finger S1
+    assert run_pipeline(params, store, "--force", reports=tmp_path / "reports") == 0
+    assert _artefact_bytes(store) == first
