@@ -19,8 +19,8 @@ from pathlib import Path
 
 from geocage.cache import Store
 from geocage.params import PROJECT_ROOT, ParamsError, load_params
-from geocage.workflow import STAGES, RunReport, Terminated, build_graph, merge_object_recordings, plan, \
-    publish_reports, relative, run_graph, select, summary_lines
+from geocage.workflow import STAGES, RunReport, Terminated, build_graph, entity_path, merge_object_recordings, \
+    plan, publish_reports, relative, run_graph, select, summary_lines
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -82,7 +82,59 @@ def check_cache(store: Store) -> int:
     return 1 if damaged else 0
 
 
+def show(argv: list[str]) -> int:
+    """``pipeline.py show "verify[bunny, 3, 8, schunk_sdh, S2]"``: where a task's artefact
+    is, whether it is cached, its meta.json summary and its recording entity."""
+    parser = argparse.ArgumentParser(prog="pipeline.py show", description=show.__doc__)
+    parser.add_argument("task", help='a task name as a run prints it, e.g. "scores[cup, 1, 4]"')
+    parser.add_argument("--params", default=str(PROJECT_ROOT / "params.yaml"))
+    parser.add_argument("-P", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    parser.add_argument("--store", default=str(PROJECT_ROOT / "data" / "derived"))
+    parser.add_argument("--reports", default=str(PROJECT_ROOT / "reports"))
+    args = parser.parse_args(argv)
+    try:
+        params, base = load_params(args.params, args.overrides)
+    except ParamsError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    wanted = " ".join(args.task.replace(",", ", ").split()).replace("[ ", "[").replace(" ]", "]")
+    tasks = {t.name: t for t in build_graph(params, base)}
+    if wanted not in tasks:
+        stage = wanted.split("[", 1)[0]
+        examples = [name for name in tasks if name.startswith(stage + "[") or name == stage][:3]
+        print(f"error: no task {wanted!r} in this experiment"
+              + (f"; e.g. {', '.join(examples)}" if examples else f"; stages: {', '.join(STAGES)}"), file=sys.stderr)
+        return 2
+    task = tasks[wanted]
+    store = Store(args.store)
+    folder = store.path(task.stage, task.key)
+    problem = store.check(task.stage, task.key)
+    print(f"task:      {task.name}")
+    print(f"key:       {task.key}")
+    print(f"folder:    {relative(folder)} ({'cached' if problem is None else problem})")
+    inputs = ", ".join(f"{name} = {dep.name}" for name, dep in sorted(task.inputs.items()))
+    if inputs:
+        print(f"inputs:    {inputs}")
+    obj = task.label.get("object", task.stage)
+    print(f"recording: {relative(Path(args.reports) / 'recordings' / f'{obj}.rrd')}, entity "
+          f"{entity_path(task.stage, task.label)}")
+    if problem is None:
+        import json
+
+        meta = json.loads((folder / "meta.json").read_text())
+        print(f"files:     {', '.join(sorted(meta.get('files', {})))}")
+        print(f"wall time: {meta.get('wall_time', float('nan')):.3f} s")
+        for key, value in meta.get("summary", {}).items():
+            print(f"  {key}: {value}")
+        for message in meta.get("warnings", []):
+            print(f"warning:   {message}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["show"]:
+        return show(argv[1:])
     args = parse_args(argv)
     if args.check_cache:
         return check_cache(Store(args.store))

@@ -61,16 +61,21 @@ class StageContext:
     @property
     def entity(self) -> str:
         """Entity path of this task in the object's recording: ``stage/k03/s4/...``."""
-        parts = [self.stage]
-        if "sample" in self.label:
-            parts.append(f"k{self.label['sample']:02d}")
-        if "scale" in self.label:
-            parts.append(f"s{self.label['scale']:g}")
-        parts += [str(self.label[k]) for k in ("hand", "cage") if k in self.label]
-        return "/".join(parts)
+        return entity_path(self.stage, self.label)
 
     def warn(self, message: str) -> None:
         self.warnings.append(message)
+
+
+def entity_path(stage: str, label: dict) -> str:
+    """Entity path of a task in its object's recording: ``stage/k03/s4/hand/cage``."""
+    parts = [stage]
+    if "sample" in label:
+        parts.append(f"k{label['sample']:02d}")
+    if "scale" in label:
+        parts.append(f"s{label['scale']:g}")
+    parts += [str(label[k]) for k in ("hand", "cage") if k in label]
+    return "/".join(parts)
 
 
 def derive_seed(*parts) -> int:

@@ -242,3 +242,21 @@ def test_stdout_holds_only_the_pipelines_own_output(tmp_path):
     assert result.returncode == 0, result.stderr
     assert "pybullet build time" not in result.stdout
     assert result.stdout.splitlines()[-1].startswith("aggregate: 1 to compute")
+
+
+def test_show_prints_a_tasks_folder_summary_and_recording_entity(tmp_path, capsys):
+    import pipeline
+
+    params = write_params(tmp_path, ["cup"])
+    store = tmp_path / "derived"
+    assert run_pipeline(params, store, "--until", "scores") == 0
+    capsys.readouterr()
+    common = ["--params", str(params), "--store", str(store), "--reports", str(tmp_path / "reports")]
+    assert pipeline.main(["show", "scores[cup,1,1]", *common]) == 0
+    out = capsys.readouterr().out
+    assert "task:      scores[cup, 1, 1]" in out and "(cached)" in out
+    assert "inputs:    mesh = remesh[cup, 1]" in out
+    assert "entity scores/k01/s1" in out and "cup.rrd" in out
+    assert "best_sphere_score_pi" in out  # the meta.json summary
+    assert pipeline.main(["show", "verify[cup, 1, 1, robot, S2]", *common]) == 2
+    assert "no task 'verify[cup, 1, 1, robot, S2]'" in capsys.readouterr().err
