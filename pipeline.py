@@ -131,10 +131,49 @@ def show(argv: list[str]) -> int:
     return 0
 
 
+def gc(argv: list[str]) -> int:
+    """``pipeline.py gc``: remove the artefacts that no task of the current params reaches
+    (older params or code), stale lock files and left-over work folders. ``--keep
+    PARAMS`` and ``--keep-override KEY=VALUE`` keep what another params file, or the
+    current params with one override (an ablation), reach as well."""
+    parser = argparse.ArgumentParser(prog="pipeline.py gc", description=gc.__doc__)
+    parser.add_argument("--params", default=str(PROJECT_ROOT / "params.yaml"))
+    parser.add_argument("-P", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    parser.add_argument("--keep", action="append", default=[], metavar="PARAMS",
+                        help="also keep what this params file reaches (repeatable)")
+    parser.add_argument("--keep-override", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                        help="also keep what the params with this one override reach (repeatable)")
+    parser.add_argument("--store", default=str(PROJECT_ROOT / "data" / "derived"))
+    parser.add_argument("--dry-run", action="store_true", help="list what would be removed; remove nothing")
+    args = parser.parse_args(argv)
+    graphs = [(args.params, args.overrides)] + [(path, []) for path in args.keep] + [
+        (args.params, args.overrides + [override]) for override in args.keep_override]
+    reachable: set[str] = set()
+    try:
+        for path, overrides in graphs:
+            params, base = load_params(path, overrides)
+            reachable.update(t.key for t in build_graph(params, base))
+    except ParamsError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    store = Store(args.store)
+    removed = store.collect_garbage(reachable, dry_run=args.dry_run)
+    verb = "would remove" if args.dry_run else "removed"
+    for stage, key, _ in removed["artefacts"]:
+        print(f"{verb} {stage}/{key}")
+    size = sum(b for _, _, b in removed["artefacts"]) / 1e6
+    print(f"gc: {verb} {len(removed['artefacts'])} artefact(s) ({size:.1f} MB) that no task of "
+          f"{len(graphs)} params set(s) reaches, {removed['locks']} stale lock file(s) and "
+          f"{removed['work']} left-over work folder(s) in {relative(store.root)}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["show"]:
         return show(argv[1:])
+    if argv[:1] == ["gc"]:
+        return gc(argv[1:])
     args = parse_args(argv)
     if args.check_cache:
         return check_cache(Store(args.store))

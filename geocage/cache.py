@@ -210,6 +210,58 @@ class Store:
                 if folder.is_dir() and not folder.name.startswith("."):
                     yield stage_dir.name, folder.name
 
+    def collect_garbage(self, reachable: set[str], *, dry_run: bool = False) -> dict:
+        """Remove what no task of ``reachable`` (task keys) needs: artefact folders of
+        other keys, and lock files and work folders that no running process holds
+        (a lock is taken without waiting: one held by a running task is left alone).
+        Returns ``{"artefacts": [(stage, key, bytes)], "locks": n, "work": n}``; with
+        ``dry_run`` nothing is removed."""
+        removed = {"artefacts": [], "locks": 0, "work": 0}
+        for stage, key in list(self.iter_artefacts()):
+            if key in reachable:
+                continue
+            folder = self.path(stage, key)
+            size = sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+            with self._try_lock(stage, key) as free:
+                if not free:
+                    continue  # being recomputed right now
+                removed["artefacts"].append((stage, key, size))
+                if not dry_run:
+                    shutil.rmtree(folder, ignore_errors=True)
+        for lock_file in sorted(self.root.glob("*/.locks/*.lock")) if self.root.is_dir() else []:
+            stage, key = lock_file.parent.parent.name, lock_file.stem
+            work = sorted((self.root / stage / ".tmp").glob(f"{key}.*"))
+            with self._try_lock(stage, key) as free:
+                if not free:
+                    continue  # a task is running
+                removed["work"] += len(work)
+                if not dry_run:
+                    for folder in work:
+                        shutil.rmtree(folder, ignore_errors=True)
+                if key not in reachable:
+                    removed["locks"] += 1
+                    if not dry_run:
+                        lock_file.unlink(missing_ok=True)
+        return removed
+
+    @contextlib.contextmanager
+    def _try_lock(self, stage: str, key: str):
+        """Yields True if the task's lock could be taken at once (then it is held), else False."""
+        lock_file = self.root / stage / ".locks" / f"{key}.lock"
+        if not lock_file.exists():
+            yield True
+            return
+        with open(lock_file, "a+") as handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                yield False
+                return
+            try:
+                yield True
+            finally:
+                fcntl.flock(handle, fcntl.LOCK_UN)
+
     def clean_tmp(self, max_age_s: float = 24 * 3600) -> None:
         """Remove work folders of interrupted runs that are older than ``max_age_s``."""
         now = time.time()

@@ -260,3 +260,33 @@ def test_show_prints_a_tasks_folder_summary_and_recording_entity(tmp_path, capsy
     assert "best_sphere_score_pi" in out  # the meta.json summary
     assert pipeline.main(["show", "verify[cup, 1, 1, robot, S2]", *common]) == 2
     assert "no task 'verify[cup, 1, 1, robot, S2]'" in capsys.readouterr().err
+
+
+def test_gc_removes_only_what_no_params_reach(tmp_path, capsys):
+    import pipeline
+    from geocage.cache import Store
+
+    params = write_params(tmp_path, ["cup"])
+    store = tmp_path / "derived"
+    assert run_pipeline(params, store, "--until", "remesh") == 0
+    assert run_pipeline(params, store, "--until", "remesh", "-P", "noise.sigma=0.02") == 0
+    before = set(Store(store).iter_artefacts())
+    assert len(before) == 1 + 2 * 3  # load, and noise, reconstruct, remesh for each sigma
+    common = ["--params", str(params), "--store", str(store)]
+    capsys.readouterr()
+    assert pipeline.main(["gc", *common, "--dry-run"]) == 0
+    assert "would remove 3 artefact(s)" in capsys.readouterr().out
+    assert set(Store(store).iter_artefacts()) == before
+    # what an ablation's override reaches is kept on request
+    assert pipeline.main(["gc", *common, "--keep-override", "noise.sigma=0.02"]) == 0
+    assert "removed 0 artefact(s)" in capsys.readouterr().out
+    # a task whose lock is held (running) is not touched
+    other = sorted(before - {(s, k) for s, k in before if s == "load"})
+    held_stage, held_key = next((s, k) for s, k in other if (store / s / k / "meta.json").read_text().find('"sigma": 0.02') > 0)
+    with Store(store).lock(held_stage, held_key):
+        assert pipeline.main(["gc", *common]) == 0
+    assert "removed 2 artefact(s)" in capsys.readouterr().out
+    after = set(Store(store).iter_artefacts())
+    assert (held_stage, held_key) in after and len(after) == 1 + 3 + 1
+    assert run_pipeline(params, store, "--until", "remesh") == 0  # the current params' artefacts are all there
+    assert "remesh: 0 computed, 1 cached" in capsys.readouterr().out
