@@ -20,14 +20,20 @@ from pathlib import Path
 from geocage.cache import Store
 from geocage.params import PROJECT_ROOT, ParamsError, load_params
 from geocage.workflow import STAGES, RunReport, Terminated, build_graph, entity_path, merge_object_recordings, \
-    plan, publish_reports, relative, run_graph, select, summary_lines
+    plan, publish_reports, relative, run_graph, select, summary_lines, uncached_inputs
+
+
+def _add_experiment_args(parser: argparse.ArgumentParser) -> None:
+    """--params, -P and --store: which experiment, and where its artefacts are (every command)."""
+    parser.add_argument("--params", default=str(PROJECT_ROOT / "params.yaml"), help="parameter file")
+    parser.add_argument("-P", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                        help="override one parameter (repeatable); the value is read as YAML")
+    parser.add_argument("--store", default=str(PROJECT_ROOT / "data" / "derived"), help="artefact folder")
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--params", default=str(PROJECT_ROOT / "params.yaml"), help="parameter file")
-    parser.add_argument("-P", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                        help="override one parameter (repeatable); the value is read as YAML")
+    _add_experiment_args(parser)
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--until", choices=STAGES, help="stop after this stage")
     group.add_argument("--only", choices=STAGES, help="run only this stage (its inputs must be cached)")
@@ -40,7 +46,6 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run tasks on a running Dask distributed scheduler (tcp://host:8786); "
                              "every worker must see the same --store folder")
-    parser.add_argument("--store", default=str(PROJECT_ROOT / "data" / "derived"), help="artefact folder")
     parser.add_argument("--reports", default=str(PROJECT_ROOT / "reports"), help="report folder")
     parser.add_argument("--check-cache", action="store_true",
                         help="verify every artefact in the store against its recorded hashes; compute nothing")
@@ -87,10 +92,8 @@ def show(argv: list[str]) -> int:
     is, whether it is cached, its meta.json summary and its recording entity."""
     parser = argparse.ArgumentParser(prog="pipeline.py show", description=show.__doc__)
     parser.add_argument("task", help='a task name as a run prints it, e.g. "scores[cup, 1, 4]"')
-    parser.add_argument("--params", default=str(PROJECT_ROOT / "params.yaml"))
-    parser.add_argument("-P", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE")
-    parser.add_argument("--store", default=str(PROJECT_ROOT / "data" / "derived"))
-    parser.add_argument("--reports", default=str(PROJECT_ROOT / "reports"))
+    _add_experiment_args(parser)
+    parser.add_argument("--reports", default=str(PROJECT_ROOT / "reports"), help="report folder")
     args = parser.parse_args(argv)
     try:
         params, base = load_params(args.params, args.overrides)
@@ -137,13 +140,11 @@ def gc(argv: list[str]) -> int:
     PARAMS`` and ``--keep-override KEY=VALUE`` keep what another params file, or the
     current params with one override (an ablation), reach as well."""
     parser = argparse.ArgumentParser(prog="pipeline.py gc", description=gc.__doc__)
-    parser.add_argument("--params", default=str(PROJECT_ROOT / "params.yaml"))
-    parser.add_argument("-P", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    _add_experiment_args(parser)
     parser.add_argument("--keep", action="append", default=[], metavar="PARAMS",
                         help="also keep what this params file reaches (repeatable)")
     parser.add_argument("--keep-override", action="append", default=[], metavar="SECTION.KEY=VALUE",
                         help="also keep what the params with this one override reach (repeatable)")
-    parser.add_argument("--store", default=str(PROJECT_ROOT / "data" / "derived"))
     parser.add_argument("--dry-run", action="store_true", help="list what would be removed; remove nothing")
     args = parser.parse_args(argv)
     graphs = [(args.params, args.overrides)] + [(path, []) for path in args.keep] + [
@@ -194,8 +195,8 @@ def main(argv: list[str] | None = None) -> int:
         # an input outside the selection (--only) that is not cached blocks its task, and so on down
         blocked: set[str] = set()
         for task in todo:
-            missing = [d.name for d in task.inputs.values()
-                       if (d.key not in selected and store.check(d.stage, d.key) is not None) or d.key in blocked]
+            missing = uncached_inputs(task, selected, store) + [d.name for d in task.inputs.values()
+                                                                 if d.key in blocked]
             if missing:
                 blocked.add(task.key)
                 print(f"would not run {task.name}: needs {', '.join(missing)}, not cached")

@@ -49,7 +49,7 @@ from geocage import physics, recording  # noqa: E402
 from geocage.cache import Store  # noqa: E402
 from geocage.params import load_params  # noqa: E402
 from geocage.parts import load_parts  # noqa: E402
-from geocage.shake import _as_builder, build_scene, verify_grasp  # noqa: E402
+from geocage.shake import as_hand_builder, build_scene, verify_grasp  # noqa: E402
 from geocage.workflow import StageContext, build_graph  # noqa: E402
 from stages import verify as verify_stage  # noqa: E402
 
@@ -83,7 +83,7 @@ def bare_stepping(parts, hand, metres_per_unit: float, steps: int, options: dict
     with physics.simulation(gravity=options["gravity"], time_step=options["time_step"],
                             solver_iterations=options["solver_iterations"],
                             contact_breaking_threshold=options["contact_breaking_threshold"] * metres_per_unit) as client:
-        build_scene(client, parts, _as_builder(hand, options["hand_mass_ratio"]), metres_per_unit,
+        build_scene(client, parts, as_hand_builder(hand, options["hand_mass_ratio"]), metres_per_unit,
                     density=options["density"], friction=options["friction"], gravity=options["gravity"],
                     floor_depth=options["floor_depth"], distance_threshold=options["distance_threshold"],
                     max_force_factor=options["max_force_factor"], inset_margin=options["inset_margin"])

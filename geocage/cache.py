@@ -41,6 +41,19 @@ def sha256_bytes(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
+def array_digest(*arrays, extra: object = None) -> str:
+    """Hex SHA-256 of arrays (their shapes, dtypes and bytes) and of ``repr(extra)``: a
+    key for in-memory caches of results computed from meshes."""
+    import numpy as np
+
+    digest = hashlib.sha256(repr(extra).encode())
+    for array in arrays:
+        array = np.ascontiguousarray(array)
+        digest.update(f"{array.dtype.str}{array.shape}".encode())
+        digest.update(array.tobytes())
+    return digest.hexdigest()
+
+
 def sha256_file(path: Path) -> str:
     digest = hashlib.sha256()
     with open(path, "rb") as handle:

@@ -45,7 +45,6 @@ from pathlib import Path
 from typing import Literal, Optional
 
 import numpy as np
-
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 

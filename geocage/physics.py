@@ -28,7 +28,6 @@ Bodies
 
 from __future__ import annotations
 
-import hashlib
 import os
 import tempfile
 from collections import OrderedDict
@@ -38,6 +37,8 @@ from typing import Callable, Iterator, NamedTuple, Sequence
 import numpy as np
 import pybullet as p
 from scipy.spatial.transform import Rotation
+
+from .cache import array_digest
 
 # PyBullet's own collision margin for convex hulls built from mesh files (metres).
 # It is added around every hull, so the object is this much "fatter" in simulation.
@@ -284,12 +285,8 @@ _GEOMETRY_CACHE_SIZE = 32
 
 def _compound_geometry(parts: Sequence[tuple[np.ndarray, np.ndarray]], metres_per_unit: float,
                        density: float, inset_margin: bool) -> _CompoundGeometry:
-    digest = hashlib.sha256(repr((float(metres_per_unit), float(density), bool(inset_margin))).encode())
-    for vertices, _ in parts:
-        vertices = np.ascontiguousarray(vertices, dtype=np.float64)
-        digest.update(np.asarray(vertices.shape, dtype=np.int64).tobytes())
-        digest.update(vertices.tobytes())
-    key = digest.hexdigest()
+    key = array_digest(*(np.asarray(v, dtype=np.float64) for v, _ in parts),
+                       extra=(float(metres_per_unit), float(density), bool(inset_margin)))
     if key in _GEOMETRY_CACHE:
         _GEOMETRY_CACHE.move_to_end(key)
         return _GEOMETRY_CACHE[key]

@@ -68,7 +68,7 @@ from geocage.physics import ConvexBody, HandBuilder, HandContext
 
 STOP_MODES = ("decided", "end")
 
-__all__ = ["STOP_MODES", "Scene", "build_scene", "hand_reach", "rotation_schedule", "verify_grasp"]
+__all__ = ["STOP_MODES", "Scene", "as_hand_builder", "build_scene", "hand_reach", "rotation_schedule", "verify_grasp"]
 
 
 def rotation_schedule(seed: int, *, motions: int = 10, steps_per_motion: int = 100,
@@ -203,7 +203,8 @@ def build_scene(client: int, parts: Sequence[tuple[np.ndarray, np.ndarray]], bui
 # ---------------------------------------------------------------------------- the test
 
 
-def _as_builder(hand, mass_ratio: float) -> HandBuilder | None:
+def as_hand_builder(hand, mass_ratio: float) -> HandBuilder | None:
+    """What :func:`verify_grasp` takes as ``hand`` -> a HandBuilder (None stays None)."""
     if hand is None or callable(hand):
         return hand
     centres, radii = hand
@@ -301,7 +302,7 @@ def verify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_pe
     if stop not in STOP_MODES:
         raise ValueError(f"stop must be one of {STOP_MODES}, got {stop!r}")
     started = time.perf_counter()
-    builder = _as_builder(hand, hand_mass_ratio)
+    builder = as_hand_builder(hand, hand_mass_ratio)
     schedule, _ = rotation_schedule(seed, motions=motions, steps_per_motion=steps_per_motion,
                                     angle=angle, angular_speed=angular_speed, time_step=time_step)
     total_steps = settle_steps + len(schedule)
@@ -463,8 +464,4 @@ def _total_mass(client: int, body: int) -> float:
 
 def _sweep_radius(client: int, bodies: list[int], centre: np.ndarray) -> float:
     """Largest distance from ``centre`` to a corner of the bodies' bounding boxes."""
-    corners = []
-    for body in bodies:
-        low, high = physics.aabb(client, body)
-        corners.append(np.array(np.meshgrid(*zip(low, high))).reshape(3, -1).T)
-    return float(np.linalg.norm(np.concatenate(corners) - centre, axis=1).max())
+    return max(_corner_distance(*physics.aabb(client, body), centre) for body in bodies)

@@ -260,6 +260,12 @@ def plan(tasks: list[Task], store: Store, force_stages: set[str] | None, report:
     return todo
 
 
+def uncached_inputs(task: Task, known: set[str], store: Store) -> list[str]:
+    """Names of the task's inputs that are neither in ``known`` (keys cached or to be
+    computed in this run) nor whole in the store."""
+    return [d.name for d in task.inputs.values() if d.key not in known and store.check(d.stage, d.key) is not None]
+
+
 def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None = None, jobs: int | None = 1,
               executor: cf.Executor | None = None, progress: bool = True, log=print) -> RunReport:
     """Compute every task of ``tasks`` that is not cached; return counts and failures.
@@ -329,8 +335,7 @@ def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None 
                 _, _, task = heapq.heappop(ready)
                 if task.key in failed_keys:
                     continue
-                missing = [d.name for d in task.inputs.values()
-                           if d.key not in whole and store.check(d.stage, d.key) is not None]
+                missing = uncached_inputs(task, whole, store)
                 if missing:
                     block(task, f"needs {', '.join(missing)}, not cached")
                     continue
@@ -383,10 +388,10 @@ def _stop_workers(executor: cf.ProcessPoolExecutor, store: Store, running: list[
     for process in workers:
         with contextlib.suppress(OSError, ValueError, AssertionError):
             process.join(5.0)
-    pids = {process.pid for process in workers}
+    pids = {str(process.pid) for process in workers}
     for task in running:
-        for work in (store.root / task.stage / ".tmp").glob(f"{task.key}.*"):
-            if work.name.split(".")[1] in {str(pid) for pid in pids}:
+        for work in (store.root / task.stage / ".tmp").glob(f"{task.key}.*"):  # KEY.PID.RANDOM
+            if work.name.split(".")[1] in pids:
                 shutil.rmtree(work, ignore_errors=True)
 
 

@@ -20,8 +20,6 @@ on that triangle in float64.
 
 from __future__ import annotations
 
-import hashlib
-
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -235,12 +233,11 @@ def surface_query(vertices: np.ndarray, faces: np.ndarray) -> SurfaceQuery:
     """A :class:`SurfaceQuery` of the mesh, kept for the next call with the same mesh (a
     worker places every hand of an object on the same original mesh; queries do not
     change it). At most 8 meshes are kept."""
+    from geocage.cache import array_digest
+
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.int64)
-    digest = hashlib.sha256(np.asarray(vertices.shape + faces.shape, dtype=np.int64).tobytes())
-    digest.update(vertices.tobytes())
-    digest.update(faces.tobytes())
-    key = digest.hexdigest()
+    key = array_digest(vertices, faces)
     if key not in _QUERIES:
         if len(_QUERIES) >= 8:
             _QUERIES.pop(next(iter(_QUERIES)))
