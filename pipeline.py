@@ -13,14 +13,18 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import signal
 import sys
 from pathlib import Path
 
 from geocage.cache import Store
 from geocage.params import PROJECT_ROOT, ParamsError, load_params
-from geocage.workflow import STAGES, RunReport, Terminated, build_graph, entity_path, merge_object_recordings, \
-    plan, publish_reports, relative, run_graph, select, summary_lines, uncached_inputs
+from geocage.cluster import check_workers
+from geocage.provenance import now, run_record, write_json
+from geocage.status import Explainer, plan_states
+from geocage.workflow import STAGES, Terminated, build_graph, entity_path, merge_object_recordings, parse_where, \
+    publish_reports, relative, run_graph, select, summary_lines
 
 
 def _add_experiment_args(parser: argparse.ArgumentParser) -> None:
@@ -31,15 +35,32 @@ def _add_experiment_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--store", default=str(PROJECT_ROOT / "data" / "derived"), help="artefact folder")
 
 
+def _add_selection_args(parser: argparse.ArgumentParser) -> None:
+    """--until, --only and --where: which tasks of the experiment."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--until", choices=STAGES, help="this stage and exactly the tasks it needs")
+    group.add_argument("--only", choices=STAGES, help="only this stage's tasks (their inputs must be cached)")
+    parser.add_argument("--where", metavar="LABEL=VALUE[,...]",
+                        help="only tasks with these labels (object, sample, scale, hand, cage; "
+                             "'|' between alternatives), and what they need: --where hand=schunk_sdh,scale=4|8")
+
+
+def _selected(args, params, base):
+    """The tasks that ``--until/--only/--where`` select; ValueError for a bad --where."""
+    where = parse_where(args.where) if args.where else None
+    return select(build_graph(params, base), until=args.until, only=args.only, where=where)
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_experiment_args(parser)
-    group = parser.add_mutually_exclusive_group()
-    group.add_argument("--until", choices=STAGES, help="stop after this stage")
-    group.add_argument("--only", choices=STAGES, help="run only this stage (its inputs must be cached)")
+    _add_selection_args(parser)
     parser.add_argument("--force", nargs="?", const="", default=None, metavar="STAGE",
                         help="recompute STAGE (or every selected stage) even if cached")
     parser.add_argument("--dry-run", action="store_true", help="list what would be computed; compute nothing")
+    parser.add_argument("--why", action="store_true",
+                        help="with --dry-run: say for each task what changed since it was last computed")
+    parser.add_argument("--debug", action="store_true", help="print the full traceback of a failed task")
     parser.add_argument("--jobs", "-j", type=_jobs, default=None, metavar="N|auto",
                         help="worker processes (default auto: every core, or none beside this process when "
                              "the work is too small to pay for starting them)")
@@ -54,6 +75,57 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if args.force and args.force not in STAGES:
         parser.error(f"--force: unknown stage {args.force!r} (choose from {', '.join(STAGES)})")
     return args
+
+
+KEEP_PARTIAL = 10  # partial-run report folders kept under reports/partial/
+
+
+def partial_reasons(args: argparse.Namespace, report) -> list[str]:
+    """Why a run covers only part of the experiment (empty for a complete run)."""
+    reasons = []
+    if args.only:
+        reasons.append(f"--only {args.only}")
+    if args.until and args.until != STAGES[-1]:
+        reasons.append(f"--until {args.until}")
+    if args.where:
+        reasons.append(f"--where {args.where}")
+    if report.failed or report.blocked:
+        reasons.append(f"{len(report.failed)} failed and {len(report.blocked)} blocked task(s)")
+    return reasons
+
+
+def partial_folder(reports: Path) -> Path:
+    """A new ``reports/partial/<UTC time>-<run number>/`` (``latest`` links to it); only
+    the newest KEEP_PARTIAL such folders are kept."""
+    import shutil
+    import time
+
+    root = reports / "partial"
+    root.mkdir(parents=True, exist_ok=True)
+    runs = sorted((p for p in root.iterdir() if p.is_dir() and not p.is_symlink() and p.name[:1].isdigit()),
+                  key=_run_number)
+    number = _run_number(runs[-1]) + 1 if runs else 1
+    while True:  # two runs starting at once take consecutive numbers
+        folder = root / f"{time.strftime('%Y%m%d-%H%M%S', time.gmtime())}-{number:04d}"
+        try:
+            folder.mkdir()
+            break
+        except FileExistsError:
+            number += 1
+    latest = root / "latest"
+    tmp = root / f".latest.{os.getpid()}"
+    tmp.unlink(missing_ok=True)
+    tmp.symlink_to(folder.name)
+    os.replace(tmp, latest)
+    for old in runs[:max(0, len(runs) - (KEEP_PARTIAL - 1))]:
+        shutil.rmtree(old, ignore_errors=True)
+    return folder
+
+
+def _run_number(folder: Path) -> int:
+    """The run number a partial folder's name ends with (``20261215-201538-0007`` -> 7)."""
+    tail = folder.name.rsplit("-", 1)[-1]
+    return int(tail) if tail.isdigit() and folder.name.count("-") == 2 else 0
 
 
 def _terminate(signum, frame) -> None:
@@ -85,6 +157,87 @@ def check_cache(store: Store) -> int:
     print(f"checked {total} artefact(s) in {relative(store.root)}: {len(damaged)} damaged"
           + ("; the next run recomputes them" if damaged else ""))
     return 1 if damaged else 0
+
+
+def dry_run(tasks, store: Store, force: set[str] | None, *, why: bool = False) -> int:
+    """List what a run would compute or could not run, and per stage how many; with
+    ``why`` the reasons each task is not cached."""
+    plan, damaged = plan_states(tasks, store, force)
+    explain = Explainer(store)
+    for task in tasks:
+        state = plan.state[task.key]
+        if state == "blocked":
+            print(f"would not run {task.name}: needs {', '.join(plan.missing[task.key])}, not cached")
+        elif state == "compute":
+            line = f"would compute {task.name} -> {relative(store.path(task.stage, task.key))}"
+            if why:
+                forced = force is not None and (not force or task.stage in force)
+                line += "\n    because " + "; ".join(explain.reasons(task, forced=forced))
+            print(line)
+    for name, problem in damaged:
+        print(f"damaged: {name}: {problem}")
+    for line in _stage_counts(tasks, plan):
+        print(line)
+    return 0
+
+
+def _stage_counts(tasks, plan) -> list[str]:
+    lines = []
+    for stage in STAGES:
+        states = [plan.state[t.key] for t in tasks if t.stage == stage]
+        if states:
+            b = states.count("blocked")
+            lines.append(f"{stage}: {states.count('compute')} to compute, {states.count('cached')} cached"
+                         + (f", {b} blocked" if b else ""))
+    return lines
+
+
+def status(argv: list[str]) -> int:
+    """``pipeline.py status``: per stage, how many tasks are cached, to compute or blocked,
+    and why those to compute are not cached (what changed since their label's artefact
+    was made: a code file, a library version, a parameter old -> new, an input)."""
+    parser = argparse.ArgumentParser(prog="pipeline.py status", description=status.__doc__)
+    _add_experiment_args(parser)
+    _add_selection_args(parser)
+    parser.add_argument("--all", action="store_true", help="one line per task instead of reasons grouped")
+    args = parser.parse_args(argv)
+    try:
+        params, base = load_params(args.params, args.overrides)
+        tasks = _selected(args, params, base)
+    except (ParamsError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    store = Store(args.store)
+    plan, damaged = plan_states(tasks, store, None)
+    explain = Explainer(store)
+    for stage in STAGES:
+        stage_tasks = [t for t in tasks if t.stage == stage]
+        if not stage_tasks:
+            continue
+        print(_stage_counts(stage_tasks, plan)[0])
+        groups: dict[str, list[str]] = {}
+        for task in stage_tasks:
+            state = plan.state[task.key]
+            if state == "cached":
+                continue
+            if state == "blocked":
+                reason = f"blocked: needs {', '.join(plan.missing[task.key])}, not cached"
+                if not args.all:  # one group per kind of missing input, not per task
+                    reason = "blocked: needs " + ", ".join(sorted({m.split("[", 1)[0] for m in
+                                                                   plan.missing[task.key]})) + " not cached"
+            else:
+                reason = "; ".join(explain.reasons(task))
+                if not args.all:  # "input mesh (remesh[cup, 1]) changed" -> "input mesh changed"
+                    reason = re.sub(r" \([^()]*\[[^\]]*\]\)", "", reason)
+            if args.all:
+                print(f"  {task.name}: {reason}")
+            else:
+                groups.setdefault(reason, []).append(task.name)
+        for reason, names in sorted(groups.items(), key=lambda item: -len(item[1])):
+            print(f"  {len(names)} because {reason}; e.g. {names[0]}")
+    for name, problem in damaged:
+        print(f"damaged: {name}: {problem}")
+    return 0
 
 
 def show(argv: list[str]) -> int:
@@ -175,6 +328,8 @@ def main(argv: list[str] | None = None) -> int:
         return show(argv[1:])
     if argv[:1] == ["gc"]:
         return gc(argv[1:])
+    if argv[:1] == ["status"]:
+        return status(argv[1:])
     args = parse_args(argv)
     if args.check_cache:
         return check_cache(Store(args.store))
@@ -183,36 +338,18 @@ def main(argv: list[str] | None = None) -> int:
     except ParamsError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    store = Store(args.store)
-    tasks = select(build_graph(params, base), until=args.until, only=args.only)
+    store = Store(Path(args.store).resolve())  # absolute: workers elsewhere get the same path
+    try:
+        tasks = _selected(args, params, base)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     force = None if args.force is None else ({args.force} if args.force else set())
 
     if args.dry_run:
-        report = RunReport()
-        todo = plan(tasks, store, force, report)
-        todo_keys = {t.key for t in todo}
-        selected = {t.key for t in tasks}
-        # an input outside the selection (--only) that is not cached blocks its task, and so on down
-        blocked: set[str] = set()
-        for task in todo:
-            missing = uncached_inputs(task, selected, store) + [d.name for d in task.inputs.values()
-                                                                 if d.key in blocked]
-            if missing:
-                blocked.add(task.key)
-                print(f"would not run {task.name}: needs {', '.join(missing)}, not cached")
-            else:
-                print(f"would compute {task.name} -> {relative(store.path(task.stage, task.key))}")
-        for name, problem in report.damaged:
-            print(f"damaged: {name}: {problem}")
-        for stage in STAGES:
-            stage_tasks = [t for t in tasks if t.stage == stage]
-            if stage_tasks:
-                n = sum(t.key in todo_keys and t.key not in blocked for t in stage_tasks)
-                b = sum(t.key in blocked for t in stage_tasks)
-                print(f"{stage}: {n} to compute, {len(stage_tasks) - n - b} cached" + (f", {b} blocked" if b else ""))
-        return 0
-
+        return dry_run(tasks, store, force, why=args.why)
     store.clean_tmp()
+    started = now()
     client = None
     executor = None
     if args.scheduler:
@@ -222,6 +359,13 @@ def main(argv: list[str] | None = None) -> int:
             client = Client(args.scheduler, timeout=30)
         except (OSError, TimeoutError) as exc:
             print(f"error: cannot reach the Dask scheduler at {args.scheduler}: {exc}", file=sys.stderr)
+            return 2
+        problems = check_workers(client, store.root, {t.stage for t in tasks})
+        if problems:
+            print(f"error: the Dask workers at {args.scheduler} cannot run this experiment:", file=sys.stderr)
+            for line in problems:
+                print(f"  {line}", file=sys.stderr)
+            client.close()
             return 2
         executor = client.get_executor()
     previous = signal.signal(signal.SIGTERM, _terminate)
@@ -239,14 +383,31 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, previous)
         if client is not None:
             client.close()
-    for path in merge_object_recordings(tasks, store, Path(args.reports) / "recordings", params.experiment.name,
+    partial = partial_reasons(args, report)
+    target = Path(args.reports) if not partial else partial_folder(Path(args.reports))
+    if partial:
+        print(f"partial run ({'; '.join(partial)}): reports go to {relative(target)}/, "
+              f"{relative(Path(args.reports))}/ is left as the last complete run made it", file=sys.stderr)
+    # a merged recording holds every cached task of its object, not only this run's; the
+    # objects are those of the run's tasks and of their inputs (aggregate reads them all)
+    objects = {t.label.get("object", t.stage) for task in tasks for t in [task, *task.inputs.values()]}
+    everything = [t for t in build_graph(params, base) if t.label.get("object", t.stage) in objects]
+    for path in merge_object_recordings(everything, store, target / "recordings", params.experiment.name,
                                         log=lambda m: print(m, file=sys.stderr),
                                         jobs=args.jobs or os.cpu_count() or 1):
         print(f"recording: {relative(path)}")
-    published = publish_reports(tasks, store, Path(args.reports))
-    table = Path(args.reports) / "table1.txt"
+    published = publish_reports(tasks, store, target)
+    counts = {stage: {"computed": report.computed.get(stage, 0), "cached": report.cached.get(stage, 0),
+                      "failed": sum(n.startswith(stage + "[") or n == stage for n, _ in report.failed),
+                      "blocked": sum(n.startswith(stage + "[") or n == stage for n, _ in report.blocked)}
+              for stage in STAGES if any(t.stage == stage for t in tasks)}
+    record = run_record(argv=argv, params=params.model_dump(mode="json"), overrides=args.overrides,
+                        complete=not partial, reasons=partial, started=started, counts=counts,
+                        published=[p.name for p in published])
+    write_json(target / "run.json", record)
+    table = target / "table1.txt"
     if published and table in published:
-        print(f"\nTable I ({params.experiment.name}; tables and plots in {relative(Path(args.reports))}/):")
+        print(f"\nTable I ({params.experiment.name}; tables and plots in {relative(target)}/):")
         print(table.read_text())
     for line in summary_lines(tasks, report):
         print(line)
@@ -255,6 +416,10 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         for name, error in report.failed:
             print(f"  FAILED {name}: {error}", file=sys.stderr)
+            if args.debug and report.tracebacks.get(name):
+                print("    " + report.tracebacks[name].replace("\n", "\n    "), file=sys.stderr)
+        if report.failed and not args.debug:
+            print("  (--debug prints each failure's traceback)", file=sys.stderr)
         for name, reason in report.blocked[:20]:
             print(f"  not run {name}: {reason}", file=sys.stderr)
         if len(report.blocked) > 20:

@@ -4,18 +4,11 @@ from __future__ import annotations
 
 import os
 import platform
+import sys
 from pathlib import Path
 
-
-def cpu_model() -> str:
-    """The CPU's model name from /proc/cpuinfo (or what platform knows)."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine() or "unknown CPU"
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from geocage.provenance import cpu_model  # noqa: E402  (one definition, shared with run.json)
 
 
 def describe() -> str:

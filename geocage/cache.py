@@ -2,9 +2,11 @@
 
 A task is (stage, the parameters it reads, the keys of its input artefacts). Its key
 hashes the stage name, the source of the stage module and of the shared modules it
-declares, the major versions of the libraries it declares, its parameters and its
+declares, the exact versions of the libraries it declares, its parameters and its
 input keys, so anything that can change the result changes the key and nothing else
-does.
+does. Beside each artefact, ``<stage>/.index/`` keeps what the last computed task of
+each label was made from (per-file code hashes, versions, params, input keys), so
+``pipeline.py status`` can say why a task would run again.
 
 Writes are atomic: a task writes into ``<stage>/.tmp/<key>.<pid>.<random>/`` and that
 folder is renamed into place only once complete, ``meta.json`` last. An artefact
@@ -69,19 +71,30 @@ def library_version(name: str) -> str:
         return "absent"
 
 
-def major_version(version: str) -> str:
-    """The part of a version whose change may change results: "0.41.0" -> "0.41", "2.4.1" -> "2".
-
-    For 0.x releases the minor number is the breaking one (semver)."""
-    parts = version.split(".")
-    return ".".join(parts[:2]) if parts[0] == "0" and len(parts) > 1 else parts[0]
-
-
 _SOURCE_HASHES: dict[str, str] = {}
+_SOURCE_FILES: dict[str, dict[str, str]] = {}
+
+
+def stage_sources(stage: str) -> dict[str, str]:
+    """SHA-256 of each source file the stage's key depends on: its module and the shared
+    modules it declares (``SOURCES``), by path relative to the project."""
+    if stage not in _SOURCE_FILES:
+        module = importlib.import_module(f"stages.{stage}")
+        files = [Path(module.__file__)] + [PROJECT_ROOT / rel for rel in getattr(module, "SOURCES", ())]
+        _SOURCE_FILES[stage] = {path.relative_to(PROJECT_ROOT).as_posix(): sha256_bytes(path.read_bytes())
+                                for path in files}
+    return dict(_SOURCE_FILES[stage])
+
+
+def stage_libraries(stage: str) -> dict[str, str]:
+    """Exact installed versions of the libraries the stage declares (``LIBRARIES``)."""
+    module = importlib.import_module(f"stages.{stage}")
+    return {lib: library_version(lib) for lib in getattr(module, "LIBRARIES", ())}
 
 
 def stage_fingerprint(stage: str) -> dict:
-    """Hashes of the stage's source files and major versions of its libraries."""
+    """Hash of the stage's source files and the exact versions of its libraries: a
+    patch release of open3d changes remesh's key as surely as an edit of its code."""
     if stage not in _SOURCE_HASHES:
         module = importlib.import_module(f"stages.{stage}")
         files = [Path(module.__file__)] + [PROJECT_ROOT / rel for rel in getattr(module, "SOURCES", ())]
@@ -89,8 +102,7 @@ def stage_fingerprint(stage: str) -> dict:
         for path in files:
             digest.update(path.relative_to(PROJECT_ROOT).as_posix().encode())
             digest.update(path.read_bytes())
-        libs = {lib: major_version(library_version(lib)) for lib in getattr(module, "LIBRARIES", ())}
-        _SOURCE_HASHES[stage] = canonical_json({"source": digest.hexdigest(), "libraries": libs})
+        _SOURCE_HASHES[stage] = canonical_json({"source": digest.hexdigest(), "libraries": stage_libraries(stage)})
     return json.loads(_SOURCE_HASHES[stage])
 
 
@@ -126,8 +138,10 @@ class Task:
         """A plain, picklable description for a worker process."""
         return {
             "stage": self.stage, "key": self.key, "label": self.label, "params": self.params,
-            "inputs": {name: {"stage": t.stage, "key": t.key} for name, t in self.inputs.items()},
+            "inputs": {name: {"stage": t.stage, "key": t.key, "name": t.name} for name, t in self.inputs.items()},
             "context": self.context, "root": str(root),
+            # a worker whose code or libraries differ refuses the task (geocage.cluster.differences)
+            "fingerprint": {"sources": stage_sources(self.stage), "libraries": stage_libraries(self.stage)},
         }
 
 
@@ -213,6 +227,25 @@ class Store:
             self.discard(stage, key)
         os.replace(work, final)
         _fsync_dir(final.parent)
+
+    def _index_file(self, stage: str, label: dict) -> Path:
+        return self.root / stage / ".index" / f"{sha256_bytes(canonical_json(label).encode())[:KEY_LENGTH]}.json"
+
+    def write_index(self, stage: str, label: dict, entry: dict) -> None:
+        """Record what the task of ``label`` was last computed from (atomically)."""
+        path = self._index_file(stage, label)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+        tmp.write_text(json.dumps(dict(entry, label=label), indent=1, sort_keys=True))
+        os.replace(tmp, path)
+
+    def read_index(self, stage: str, label: dict) -> dict | None:
+        """The entry :meth:`write_index` left for ``label``, or None."""
+        try:
+            entry = json.loads(self._index_file(stage, label).read_text())
+        except (OSError, ValueError):
+            return None
+        return entry if isinstance(entry, dict) and entry.get("label") == label else None
 
     def iter_artefacts(self):
         """(stage, key) of every artefact folder in the store."""

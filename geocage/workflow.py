@@ -20,6 +20,7 @@ import multiprocessing
 import os
 import shutil
 import signal
+import socket
 import sys
 import threading
 import time
@@ -29,7 +30,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import recording, scheduling
-from .cache import PROJECT_ROOT, Store, Task, canonical_json, library_version, sha256_file
+from .cache import PROJECT_ROOT, Store, Task, canonical_json, library_version, sha256_file, stage_libraries, \
+    stage_sources
 from .params import Params, resolve_mesh_path
 
 STAGES = ["load", "noise", "reconstruct", "remesh", "decompose", "scores", "synthesize", "verify", "aggregate"]
@@ -151,6 +153,13 @@ def execute(spec: dict, force: bool = False) -> dict:
     finds the finished artefact instead of computing it again."""
     store = Store(spec["root"])
     stage, key = spec["stage"], spec["key"]
+    if "fingerprint" in spec:
+        from .cluster import differences
+
+        found = differences({stage: spec["fingerprint"]})
+        if found:
+            raise StageError(f"{socket.gethostname()} runs other code or libraries for {stage} than the "
+                             f"pipeline that sent the task: {'; '.join(found)}")
     with store.lock(stage, key):
         if not force and store.check(stage, key) is None:
             return {"status": "cached"}
@@ -171,11 +180,16 @@ def execute(spec: dict, force: bool = False) -> dict:
             meta = {
                 "stage": stage, "label": spec["label"], "params": spec["params"],
                 "inputs": {n: i["key"] for n, i in spec["inputs"].items()},
+                "code": stage_sources(stage),
                 "libraries": {lib: library_version(lib) for lib in LIBRARIES_RECORDED},
                 "python": sys.version.split()[0], "wall_time": wall,
                 "warnings": ctx.warnings, "summary": summary,
             }
             store.commit(stage, key, work, meta)
+            store.write_index(stage, spec["label"], {
+                "key": key, "code": stage_sources(stage), "libraries": stage_libraries(stage),
+                "params": spec["params"],
+                "inputs": {n: {"key": i["key"], "task": i.get("name", "")} for n, i in spec["inputs"].items()}})
         except BaseException:
             shutil.rmtree(work, ignore_errors=True)
             raise
@@ -193,11 +207,9 @@ def _execute_safely(spec: dict, force: bool) -> dict:
     """Worker entry point: turn any exception into a message the parent can print."""
     try:
         return execute(spec, force)
-    except (StageError, ValueError, RuntimeError, OSError) as exc:
-        return {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
-    except Exception as exc:  # unexpected: keep the traceback tail for the report
-        tail = "".join(traceback.format_exception(exc)[-3:]).strip()
-        return {"status": "failed", "error": f"{type(exc).__name__}: {exc}\n{tail}"}
+    except Exception as exc:  # the message for the report; the traceback for --debug
+        return {"status": "failed", "error": f"{type(exc).__name__}: {exc}",
+                "traceback": "".join(traceback.format_exception(exc)).rstrip()}
 
 
 class _InlineExecutor(cf.Executor):
@@ -220,6 +232,7 @@ class RunReport:
     blocked: list[tuple[str, str]] = field(default_factory=list)
     warnings: list[tuple[str, str]] = field(default_factory=list)
     damaged: list[tuple[str, str]] = field(default_factory=list)
+    tracebacks: dict[str, str] = field(default_factory=dict)  # task name -> traceback of its failure
 
     def count(self, table: dict, stage: str) -> None:
         table[stage] = table.get(stage, 0) + 1
@@ -229,22 +242,69 @@ class RunReport:
         return not self.failed and not self.blocked
 
 
-def select(tasks: list[Task], until: str | None = None, only: str | None = None) -> list[Task]:
+LABEL_KEYS = ("object", "sample", "scale", "hand", "cage")
+
+
+def parse_where(text: str) -> dict[str, set[str]]:
+    """``"hand=schunk_sdh,scale=4|8"`` -> ``{"hand": {"schunk_sdh"}, "scale": {"4", "8"}}``;
+    ``|`` separates alternatives. Raises ValueError naming the bad part."""
+    where: dict[str, set[str]] = {}
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        name, sep, values = part.partition("=")
+        name = name.strip()
+        if not sep or not name or not values.strip():
+            raise ValueError(f"--where {text!r}: expected LABEL=VALUE[|VALUE...], got {part!r}")
+        if name not in LABEL_KEYS:
+            raise ValueError(f"--where {text!r}: unknown label {name!r} (labels: {', '.join(LABEL_KEYS)})")
+        where.setdefault(name, set()).update(v.strip() for v in values.split("|") if v.strip())
+    if not where:
+        raise ValueError(f"--where {text!r}: no LABEL=VALUE given")
+    return where
+
+
+def label_text(value) -> str:
+    """A label value as task names print it: scale 4.0 -> "4", sample 3 -> "3"."""
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def select(tasks: list[Task], until: str | None = None, only: str | None = None,
+           where: dict[str, set[str]] | None = None) -> list[Task]:
     """The tasks of a run, in graph order: ``only`` STAGE's tasks; ``until`` STAGE's tasks
     and exactly the tasks they need (their inputs, transitively), as ``dvc repro STAGE``
-    or a Snakemake target does (``--until scores`` runs no convex decomposition)."""
+    or a Snakemake target does (``--until scores`` runs no convex decomposition).
+
+    ``where`` (from :func:`parse_where`) keeps, among those, the tasks whose label has
+    every named key with one of the given values, and (except with ``only``) the tasks
+    they need: ``--until verify --where hand=schunk_sdh`` runs the SDH's verify and
+    synthesize tasks and the scores, meshes and parts they read. A value that no task
+    has is an error (ValueError) naming the values there are."""
     if only:
-        return [t for t in tasks if t.stage == only]
-    if until:
-        needed: set[str] = set()
-        stack = [t for t in tasks if t.stage == until]
-        while stack:
-            task = stack.pop()
-            if task.key not in needed:
-                needed.add(task.key)
-                stack.extend(task.inputs.values())
-        return [t for t in tasks if t.key in needed]
-    return list(tasks)
+        chosen = [t for t in tasks if t.stage == only]
+    elif until:
+        chosen = [t for t in tasks if t.stage == until]
+    else:
+        chosen = list(tasks)
+    if where:
+        for name, values in where.items():
+            have = {label_text(t.label[name]) for t in chosen if name in t.label}
+            unknown = sorted(values - have)
+            if unknown:
+                raise ValueError(f"--where {name}={'|'.join(sorted(values))}: no task has {name} "
+                                 f"{', '.join(unknown)} (there are: {', '.join(sorted(have)) or 'none'})")
+        chosen = [t for t in chosen
+                  if all(name in t.label and label_text(t.label[name]) in values for name, values in where.items())]
+    if only:
+        return chosen
+    if not until and not where:
+        return chosen
+    needed: set[str] = set()
+    stack = list(chosen)
+    while stack:
+        task = stack.pop()
+        if task.key not in needed:
+            needed.add(task.key)
+            stack.extend(task.inputs.values())
+    return [t for t in tasks if t.key in needed]
 
 
 def plan(tasks: list[Task], store: Store, force_stages: set[str] | None, report: RunReport) -> list[Task]:
@@ -350,6 +410,7 @@ def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None 
                 bar.set_postfix_str(task.name, refresh=False)
                 if result["status"] == "failed":
                     report.failed.append((task.name, result["error"]))
+                    report.tracebacks[task.name] = result.get("traceback", "")
                     log(f"error: {task.name}: {result['error']}")
                     failed_keys.add(task.key)
                     for child in children[task.key]:

@@ -282,11 +282,17 @@ def run(ctx) -> dict:
     (ctx.out / "table1.tex").write_text(table1_latex(table, ctx.params["decimals"]))
     text = table1_text(table)
     (ctx.out / "table1.txt").write_text(text + "\n")
-    plot_success_by_scale(table, ctx.out / "success_by_scale.png")
     paper = pd.read_csv(ctx.context["paper_table"])
-    plot_paper_comparison(table, paper, ctx.out / "paper_comparison.png")
     (ctx.out / "table1_vs_paper.md").write_text(comparison_markdown(table, paper))
     recording.log_text(ctx.rec, "aggregate/table1", "```\n" + text + "\n```")
-    for image in ("success_by_scale.png", "paper_comparison.png"):
+    plots = {"success_by_scale.png": lambda path: plot_success_by_scale(table, path),
+             "paper_comparison.png": lambda path: plot_paper_comparison(table, paper, path)}
+    for image, plot in plots.items():
+        try:  # a plot that cannot be drawn is a warning: the tables above are the results
+            plot(ctx.out / image)
+        except Exception as exc:  # noqa: BLE001 - matplotlib backends fail in many ways
+            (ctx.out / image).unlink(missing_ok=True)
+            ctx.warn(f"{image} was not drawn: {type(exc).__name__}: {exc}")
+            continue
         ctx.rec.log(f"aggregate/{image[:-4]}", recording.rr.EncodedImage(path=ctx.out / image))
     return {"rows": int(len(results)), "cells": int(len(table)), "verify_results": len(verifies)}

@@ -79,3 +79,61 @@ def test_every_stage_forced_twice_gives_the_same_bytes_articulated_hands_include
     assert len(grasps) == 4  # net S2 and S1, SDH S2, 2-finger S1
     assert run_pipeline(params, store, "--force", reports=tmp_path / "reports") == 0
     assert _artefact_bytes(store) == first
+
+
+def _unimportable_check():
+    """A worker check from a module only this process has: a worker unpickling it fails
+    with ModuleNotFoundError, as one without the project installed fails on ours."""
+    import types
+
+    module = types.ModuleType("geocage_absent_on_workers")
+    exec("def check(root, token, expected):\n    return []\n", module.__dict__)
+    sys.modules[module.__name__] = module
+    return module.check
+
+
+def test_dask_workers_get_an_absolute_store_and_refuse_other_code_or_no_store(tmp_path, monkeypatch, capsys):
+    from distributed import Client, LocalCluster
+
+    from geocage import cluster
+
+    monkeypatch.chdir(tmp_path)
+    params = write_params(tmp_path, ["cup"])
+    import pipeline
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as local:
+        common = ["--params", str(params), "--no-progress", "--scheduler", local.scheduler_address,
+                  "--until", "noise"]
+        # a relative --store is made absolute before the tasks are sent (the workers' cwd is elsewhere)
+        assert pipeline.main([*common, "--store", "rel/derived", "--reports", "rel/reports"]) == 0
+        assert stage_counts(capsys.readouterr().out) == {"load": (1, 0), "noise": (1, 0)}
+        assert len(list((tmp_path / "rel" / "derived" / "noise").glob("[0-9a-f]*"))) == 1
+
+        with Client(local.scheduler_address) as client:
+            root = tmp_path / "rel" / "derived"
+            assert cluster.check_workers(client, root, {"noise", "remesh"}) == []
+            # a worker that does not see the marker the client wrote: another folder at that path
+            token = cluster.write_marker(root)
+            answers = client.run(cluster.worker_check, str(tmp_path / "elsewhere"), token,
+                                 cluster.fingerprints({"noise"}))
+            assert all("cannot read" in a[0] and "shared filesystem" in a[0] for a in answers.values())
+            # a worker whose code differs: named by file
+            expected = cluster.fingerprints({"remesh"})
+            expected["remesh"]["sources"]["stages/remesh.py"] = "0" * 64
+            expected["remesh"]["libraries"]["gpytoolbox"] = "0.0.1"
+            answers = client.run(cluster.worker_check, str(root), token, expected)
+            for problems in answers.values():
+                assert "stages/remesh.py differs from the client's" in problems
+                assert any(p.startswith("gpytoolbox ") and p.endswith("0.0.1 on the client") for p in problems)
+            # a worker that cannot import what it is sent: one line naming its address
+            lines = cluster.check_workers(client, root, {"noise"}, check=_unimportable_check())
+            assert len(lines) == 2 and all(line.startswith("worker tcp://127.0.0.1:") and
+                                           "cannot run the project's code" in line for line in lines)
+
+        # and the pipeline refuses to start such a run, naming each worker
+        monkeypatch.setattr(pipeline, "check_workers", lambda client, root, stages: cluster.check_workers(
+            client, root, stages, check=_unimportable_check()))
+        assert pipeline.main([*common, "--store", "rel/derived", "-P", "noise.sigma=0.02"]) == 2
+        err = capsys.readouterr().err
+        assert "cannot run this experiment" in err and err.count("worker tcp://") == 2

@@ -161,7 +161,7 @@ def test_recordings_hold_the_stage_entities_and_merge_per_object(tmp_path):
     params = write_params(tmp_path, ["cup"])
     store, reports = tmp_path / "derived", tmp_path / "reports"
     assert run_pipeline(params, store, "--until", "remesh", reports=reports) == 0
-    merged = reports / "recordings" / "cup.rrd"
+    merged = reports / "partial" / "latest" / "recordings" / "cup.rrd"  # a partial run publishes aside
     entities = recording_entities(merged)
     for entity in ("/load/original", "/noise/k01/points", "/reconstruct/k01/mesh", "/remesh/k01/mesh",
                    "/remesh/k01/edge_lengths"):

@@ -82,16 +82,17 @@ def test_object_names_cannot_escape_the_store(tmp_path, capsys, name):
     assert not (tmp_path / "derived").exists()
 
 
-def test_a_major_library_version_change_invalidates_only_the_stages_using_it(monkeypatch):
+def test_any_library_version_change_invalidates_only_the_stages_using_it(monkeypatch):
     before = cache.Task("remesh", {"object": "cup"}, {"x": 1}).key
     before_noise = cache.Task("noise", {"object": "cup"}, {"x": 1}).key
     real = cache.library_version
-    monkeypatch.setattr(cache, "library_version", lambda n: "99.0.0" if n == "gpytoolbox" else real(n))
-    monkeypatch.setattr(cache, "_SOURCE_HASHES", {})
-    assert cache.Task("remesh", {"object": "cup"}, {"x": 1}).key != before
-    assert cache.Task("noise", {"object": "cup"}, {"x": 1}).key == before_noise
-    patch = real("gpytoolbox").rsplit(".", 1)[0] + ".999"  # same major, new patch release
-    monkeypatch.setattr(cache, "library_version", lambda n: patch if n == "gpytoolbox" else real(n))
+    patch = real("gpytoolbox").rsplit(".", 1)[0] + ".999"  # a patch release: results may move too
+    for version in ("99.0.0", patch):
+        monkeypatch.setattr(cache, "library_version", lambda n, v=version: v if n == "gpytoolbox" else real(n))
+        monkeypatch.setattr(cache, "_SOURCE_HASHES", {})
+        assert cache.Task("remesh", {"object": "cup"}, {"x": 1}).key != before
+        assert cache.Task("noise", {"object": "cup"}, {"x": 1}).key == before_noise
+    monkeypatch.setattr(cache, "library_version", real)
     monkeypatch.setattr(cache, "_SOURCE_HASHES", {})
     assert cache.Task("remesh", {"object": "cup"}, {"x": 1}).key == before
 
