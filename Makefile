@@ -28,6 +28,8 @@ run: venv
 	$(BIN)/python pipeline.py $(ARGS)
 
 test: venv
+	@# the tests compile Table I with pdflatex (booktabs, siunitx) and render it with pdftoppm
+	$(PYTHON) geocage/sysdeps.py tex --install
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 bench: venv

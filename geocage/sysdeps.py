@@ -11,6 +11,11 @@ Two checks, both run by ``make`` (``make venv``, and so ``make test`` and ``make
     ``apt-get`` exists; otherwise one sentence names the packages to install and
     the exit status is 1.
 
+``python3 geocage/sysdeps.py tex [--install]``
+    Before the tests (``make test`` only; running the pipeline needs no TeX): pdflatex
+    with booktabs and siunitx, and pdftoppm, which the tests use to compile
+    ``table1.tex`` and render it; installed with ``apt-get`` the same way.
+
 ``python -m geocage.sysdeps imports``
     After ``pip install``: imports every compiled dependency in
     :data:`COMPILED_MODULES`, each in its own interpreter (one crash cannot hide the
@@ -72,6 +77,10 @@ MESHLAB_FILTERS = (
     "meshing_close_holes",                                # reconstruct
     "meshing_decimation_quadric_edge_collapse",           # remesh
 )
+# What the tests need to compile Table I into a PDF and render it: command -> package,
+# and LaTeX packages (found with kpsewhich) -> Debian/Ubuntu package. Not needed to run.
+TEX_TOOLS = {"pdflatex": "texlive-latex-base", "kpsewhich": "texlive-latex-base", "pdftoppm": "poppler-utils"}
+TEX_FILES = {"booktabs.sty": "texlive-latex-recommended", "siunitx.sty": "texlive-science"}
 MISSING_SO = re.compile(r"(lib[\w.+-]*\.so(?:\.\d+)*)")
 
 
@@ -105,10 +114,10 @@ def install_sentence(missing: dict) -> str:
             f"install them (Debian/Ubuntu: sudo apt-get install {packages}) and run make again.")
 
 
-def _apt_install(packages: list[str], log) -> bool:
+def _apt_install(packages: list[str], log, why: str = "system libraries for open3d and pymeshlab") -> bool:
     quiet = ["-y", "-qq", "--no-install-recommends"]
     env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
-    log(f"installing {' '.join(packages)} (system libraries for open3d and pymeshlab)")
+    log(f"installing {' '.join(packages)} ({why})")
     if subprocess.run(["apt-get", "install", *quiet, *packages], env=env,
                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode == 0:
         return True
@@ -138,6 +147,32 @@ def ensure_system_libraries(install: bool, libraries: dict | None = None, log=pr
             if not missing:
                 return 0
     print(f"error: {install_sentence(missing)}", file=sys.stderr)
+    return 1
+
+
+def missing_tex() -> dict:
+    """``{what: package}`` of the TeX commands and LaTeX packages the tests need and lack."""
+    missing = {tool: package for tool, package in TEX_TOOLS.items() if shutil.which(tool) is None}
+    if "kpsewhich" in missing:
+        return {**missing, **TEX_FILES}
+    for name, package in TEX_FILES.items():
+        found = subprocess.run(["kpsewhich", name], capture_output=True, text=True)
+        if found.returncode != 0 or not found.stdout.strip():
+            missing[name] = package
+    return missing
+
+
+def ensure_tex(install: bool, log=print) -> int:
+    """Check (and where allowed install) what compiling Table I needs; 0 when all is there."""
+    missing = missing_tex()
+    if missing and install and can_install():
+        _apt_install(sorted(set(missing.values())), log, why="TeX, to compile Table I in the tests")
+        missing = missing_tex()
+    if not missing:
+        return 0
+    print(f"error: {', '.join(sorted(missing))} are missing (the tests compile reports/table1.tex with pdflatex "
+          f"and render it with pdftoppm): install them (Debian/Ubuntu: sudo apt-get install "
+          f"{' '.join(sorted(set(missing.values())))}) and run make test again.", file=sys.stderr)
     return 1
 
 
@@ -210,9 +245,13 @@ def main(argv: list[str] | None = None) -> int:
     system = sub.add_parser("system", help="the shared libraries the wheels load (standard library only)")
     system.add_argument("--install", action="store_true", help="apt-get install what is missing when root")
     sub.add_parser("imports", help="import every compiled dependency and check pymeshlab's filters")
+    tex = sub.add_parser("tex", help="pdflatex, booktabs, siunitx and pdftoppm, for the tests (standard library only)")
+    tex.add_argument("--install", action="store_true", help="apt-get install what is missing when root")
     args = parser.parse_args(argv)
     if args.check == "system":
         return ensure_system_libraries(args.install)
+    if args.check == "tex":
+        return ensure_tex(args.install)
     return check_imports()
 
 
