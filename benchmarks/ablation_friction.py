@@ -28,7 +28,7 @@ sys.path.insert(0, str(ROOT))
 from geocage.cache import Store  # noqa: E402
 from geocage.params import load_params  # noqa: E402
 from geocage.workflow import build_graph  # noqa: E402
-from stages.aggregate import HAND_TITLES, wilson_interval  # noqa: E402
+from geocage.reports import HAND_TITLES, wilson_interval  # noqa: E402
 
 FRICTIONS = (1.0, 0.3, 0.0)
 

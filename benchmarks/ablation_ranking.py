@@ -34,7 +34,7 @@ from geocage.cache import Store  # noqa: E402
 from geocage.meshio import read_ply  # noqa: E402
 from geocage.params import load_params  # noqa: E402
 from geocage.workflow import build_graph  # noqa: E402
-from stages.aggregate import HAND_TITLES, wilson_interval  # noqa: E402
+from geocage.reports import HAND_TITLES, wilson_interval  # noqa: E402
 
 RANKINGS = ("paper", "holdable")
 

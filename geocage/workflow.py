@@ -30,14 +30,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import recording, scheduling
+from .entities import entity_path, recording_id
 from .cache import PROJECT_ROOT, Store, Task, canonical_json, library_version, sha256_file, stage_libraries, \
     stage_sources
 from .params import Params, resolve_mesh_path
 
 STAGES = ["load", "noise", "reconstruct", "remesh", "decompose", "scores", "synthesize", "verify", "aggregate"]
 PAPER_TABLE = PROJECT_ROOT / "data" / "paper" / "table1.csv"
-REPORT_FILES = ("results.csv", "timings.csv", "table1.csv", "table1.tex", "table1.txt", "table1_vs_paper.md",
-                "success_by_scale.png", "paper_comparison.png")
+REPORT_FILES = ("results.csv", "timings.csv", "table1.csv", "table1.tex", "table1.txt", "table1.png",
+                "table1_vs_paper.md", "success_by_scale.png", "paper_comparison.png")
 LIBRARIES_RECORDED = ("numpy", "scipy", "trimesh", "open3d", "pymeshlab", "gpytoolbox",
                       "potpourri3d", "coacd", "pybullet", "rerun-sdk")
 TEST_DELAY_ENV = "GEOCAGE_TEST_DELAY"  # "stage=seconds": tests only, to kill a task mid-write
@@ -67,17 +68,6 @@ class StageContext:
 
     def warn(self, message: str) -> None:
         self.warnings.append(message)
-
-
-def entity_path(stage: str, label: dict) -> str:
-    """Entity path of a task in its object's recording: ``stage/k03/s4/hand/cage``."""
-    parts = [stage]
-    if "sample" in label:
-        parts.append(f"k{label['sample']:02d}")
-    if "scale" in label:
-        parts.append(f"s{label['scale']:g}")
-    parts += [str(label[k]) for k in ("hand", "cage") if k in label]
-    return "/".join(parts)
 
 
 def derive_seed(*parts) -> int:
@@ -124,6 +114,7 @@ def build_graph(params: Params, base: Path) -> list[Task]:
                         tasks += [synth, verify]
     results = {task.name: task for task in tasks if task.stage in ("scores", "verify")}
     tasks.append(Task("aggregate", {}, {**params.aggregate.model_dump(), "objects": list(exp.objects),
+                                        "samples": exp.samples, "sigma": params.noise.sigma,  # for the caption
                                         "paper_table_sha256": sha256_file(PAPER_TABLE)},
                       results, context={"paper_table": str(PAPER_TABLE)}))
     return tasks
@@ -143,6 +134,8 @@ def publish_reports(tasks: list[Task], store: Store, reports: Path) -> list[Path
                 shutil.copyfile(source, tmp)
                 os.replace(tmp, reports / name)
                 written.append(reports / name)
+            else:  # not made this time (a plot that failed): no stale copy from an earlier run
+                (reports / name).unlink(missing_ok=True)
     return written
 
 
@@ -166,7 +159,7 @@ def execute(spec: dict, force: bool = False) -> dict:
         work = store.new_workdir(stage, key)
         try:
             module = importlib.import_module(f"stages.{stage}")
-            rec = recording.open_recording(work / "recording.rrd", spec["label"].get("object", "experiment"))
+            rec = recording.open_recording(work / "recording.rrd", recording_id(spec["label"], stage))
             ctx = StageContext(stage, spec["label"], spec["params"], spec.get("context", {}),
                                {n: store.path(i["stage"], i["key"]) for n, i in spec["inputs"].items()},
                                work, rec)
@@ -521,7 +514,7 @@ def merge_object_recordings(tasks: list[Task], store: Store, out_dir: Path, expe
             return target
         log(f"merging {len(paths)} recordings of {obj}")
         try:
-            recording.merge_recordings(paths, target, recording_id=f"{experiment}/{obj}")
+            recording.merge_recordings(paths, target, recording_id=obj)  # geocage.entities: one rule
         except (RuntimeError, OSError) as exc:  # no rerun tool, a stalled merge: the tables still get published
             log(f"warning: the recordings of {obj} were not merged: {exc}")
             return None

@@ -50,6 +50,26 @@ def test_missing_library_without_root_names_the_packages(monkeypatch, capsys):
                      "libopengl0) and run make again.")
 
 
+def test_this_machine_can_compile_the_latex_table():
+    """make test installs pdflatex, booktabs, siunitx and pdftoppm before the tests."""
+    assert sysdeps.missing_tex() == {}
+
+
+def test_missing_tex_without_root_names_the_packages_and_as_root_installs_them(monkeypatch, capsys):
+    monkeypatch.setattr(sysdeps.shutil, "which", lambda tool: None if tool in ("pdflatex", "kpsewhich") else "/bin/x")
+    monkeypatch.setenv("GEOCAGE_NO_SYSTEM_INSTALL", "1")
+    assert sysdeps.ensure_tex(install=True) == 1
+    error = capsys.readouterr().err.strip()
+    assert error.count("\n") == 0 and "sudo apt-get install texlive-latex-base texlive-latex-recommended " \
+        "texlive-science" in error and "siunitx.sty" in error
+    monkeypatch.setattr(sysdeps, "can_install", lambda: True)
+    installed = []
+    monkeypatch.setattr(sysdeps, "_apt_install", lambda packages, log, why="": installed.append(packages) or True)
+    monkeypatch.setattr(sysdeps, "missing_tex", lambda: {} if installed else {"pdflatex": "texlive-latex-base"})
+    assert sysdeps.ensure_tex(install=True) == 0
+    assert installed == [["texlive-latex-base"]]
+
+
 def test_missing_library_as_root_is_installed_with_apt(monkeypatch, capsys):
     absent = {"libGL.so.1"}
     monkeypatch.setattr(sysdeps, "library_loads", lambda name: name not in absent)
