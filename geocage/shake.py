@@ -223,7 +223,7 @@ def verify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_pe
                  floor_depth: float = 2.0, settle_steps: int = 0, hand_mass_ratio: float = 10.0,
                  max_force_factor: float = 1000.0, solver_iterations: int = 50,
                  contact_breaking_threshold: float = 0.02, inset_margin: bool = True,
-                 stop: str = "decided", record: bool = False) -> dict:
+                 stop: str = "decided", record: bool = False, record_every: int = 10) -> dict:
     """Simulate the caging test for one grasp and report what happened.
 
     Parameters
@@ -277,6 +277,10 @@ def verify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_pe
         ``passed`` as ``end``); ``end``: simulate every step.
     record : bool
         Also return a per-step ``timeline`` (numpy arrays, not JSON).
+    record_every : int
+        With ``record``: every this many steps (and at the start and the last step) the
+        timeline's ``hand_samples`` hold each hand link's world pose, the joint angles
+        and the hand-object distance, for drawing the hand (read-only queries).
 
     Returns
     -------
@@ -292,7 +296,11 @@ def verify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_pe
         object axes; hand = its reference frame), ``hand_initial_pose``, ``wall_time`` (s).
         ``timeline`` (record=True): ``time`` (T,), ``hand_position`` (T, 3),
         ``hand_quaternion`` (T, 4), ``object_position`` (T, 3), ``object_quaternion``
-        (T, 4), ``contact`` (T,) bool, for T = steps + 1 states (the first is the start).
+        (T, 4), ``contact`` (T,) bool, for T = steps + 1 states (the first is the start);
+        ``hand_samples`` (None without a hand): ``steps`` (S,) state indices,
+        ``link_names`` (L,), ``link_position`` (S, L, 3), ``link_quaternion`` (S, L, 4)
+        of the URDF link frames (the base first), ``joint_names`` (J,), ``joint_angles``
+        (S, J) rad, ``distance`` (S,) m, ``shapes``: the visual shapes per link.
     """
     if metres_per_unit <= 0:
         raise ValueError(f"metres_per_unit must be > 0, got {metres_per_unit}")
@@ -314,9 +322,12 @@ def verify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_pe
         scene = build_scene(client, parts, builder, metres_per_unit, density=density, friction=friction,
                             gravity=gravity, floor_depth=floor_depth, distance_threshold=distance_threshold,
                             max_force_factor=max_force_factor, inset_margin=inset_margin)
+        sampler = HandSampler(client, scene.hand, scene.obj.body_id, record_every,
+                               distance_cap=max(4.0 * distance_threshold, 0.05)) \
+            if record and scene.hand is not None else None
         run = _shake(scene, schedule, settle_steps, gravity=gravity,
                      touch_tolerance=1e-3 * metres_per_unit,  # "touching": within 0.1 % of the radius
-                     reach_margin=2.0 * distance_threshold, stop=stop)
+                     reach_margin=2.0 * distance_threshold, stop=stop, sampler=sampler)
         hand_poses = _reference_poses(scene, run.hand_base)
         object_poses = _object_frame_poses(scene.obj, run.object_base)
         end_hand = hand_poses[0][-1], hand_poses[1][-1]
@@ -355,6 +366,7 @@ def verify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_pe
             "hand_position": hand_poses[0], "hand_quaternion": hand_poses[1],
             "object_position": object_poses[0], "object_quaternion": object_poses[1],
             "contact": np.concatenate([[False], run.contact]),
+            "hand_samples": sampler.timeline() if sampler is not None else None,
         }
     return result
 
@@ -369,7 +381,7 @@ class _Run(NamedTuple):
 
 
 def _shake(scene: Scene, schedule: np.ndarray, settle_steps: int, *, gravity: float,
-           touch_tolerance: float, reach_margin: float, stop: str) -> _Run:
+           touch_tolerance: float, reach_margin: float, stop: str, sampler: "HandSampler | None" = None) -> _Run:
     """Step the scene through the settle steps and the motions. Per step: move the hold
     (only when its target changes), one step, the two base poses, the hand-object
     contacts, and the floor's only when the object's bounding sphere is near it."""
@@ -397,6 +409,8 @@ def _shake(scene: Scene, schedule: np.ndarray, settle_steps: int, *, gravity: fl
     fell = False
     decided_by = "end"
     steps = total
+    if sampler is not None:
+        sampler.sample(0)
     for index in range(total):
         if hand is not None and moves[index]:
             p.changeConstraint(scene.constraint, jointChildPivot=reference,
@@ -411,6 +425,8 @@ def _shake(scene: Scene, schedule: np.ndarray, settle_steps: int, *, gravity: fl
             contact[index] = physics.in_contact(client, hand, obj, touch_tolerance)
         if not fell and position[2] <= floor_near:
             fell = physics.in_contact(client, obj, scene.floor, touch_tolerance)
+        if sampler is not None and (index + 1) % sampler.every == 0:
+            sampler.sample(index + 1)
         if not decide:
             continue
         if fell:
@@ -420,8 +436,69 @@ def _shake(scene: Scene, schedule: np.ndarray, settle_steps: int, *, gravity: fl
                 client, obj, position[2], reach_floor, gravity):
             steps, decided_by = index + 1, "reach"
             break
+    if sampler is not None and steps % sampler.every:
+        sampler.sample(steps)  # the last state, whatever the step
     return _Run(steps, fell, decided_by, contact[:steps], object_base[:steps + 1],
                 None if hand_base is None else hand_base[:steps + 1])
+
+
+_SHAPES = {p.GEOM_BOX: "box", p.GEOM_CYLINDER: "cylinder", p.GEOM_SPHERE: "sphere", p.GEOM_CAPSULE: "capsule",
+           p.GEOM_MESH: "mesh"}
+
+
+class HandSampler:
+    """What a viewer needs to draw the hand over time, every ``every``-th state: the world
+    pose of every link's frame (the base first), the joint angles and the hand-object
+    distance (NaN beyond ``distance_cap`` m). Read-only queries after a step: they do
+    not change the simulation."""
+
+    def __init__(self, client: int, hand: int, obj: int, every: int, distance_cap: float):
+        self.client, self.hand, self.obj, self.every, self.cap = client, hand, obj, max(1, int(every)), distance_cap
+        self.links = list(range(p.getNumJoints(hand, physicsClientId=client)))
+        info = [p.getJointInfo(hand, j, physicsClientId=client) for j in self.links]
+        self.joints = [j for j, row in zip(self.links, info) if row[2] != p.JOINT_FIXED]
+        self.link_names = ["base"] + [row[12].decode() for row in info]
+        self.joint_names = [info[j][1].decode() for j in self.joints]
+        inertial = p.getDynamicsInfo(hand, -1, physicsClientId=client)[3:5]  # base COM in the base link frame
+        self.base_from_com = p.invertTransform(*inertial)
+        self.link_shapes = self.shapes()  # now: the world is emptied before timeline() is read
+        self.steps: list[int] = []
+        self.poses: list[np.ndarray] = []
+        self.angles: list[list[float]] = []
+        self.distances: list[float] = []
+
+    def sample(self, state: int) -> None:
+        client, hand = self.client, self.hand
+        com_position, com_orientation = p.getBasePositionAndOrientation(hand, physicsClientId=client)
+        base = p.multiplyTransforms(com_position, com_orientation, *self.base_from_com)
+        poses = [(*base[0], *base[1])]
+        if self.links:
+            for state_row in p.getLinkStates(hand, self.links, physicsClientId=client):
+                poses.append((*state_row[4], *state_row[5]))  # the URDF link frame
+        self.poses.append(np.asarray(poses, dtype=np.float64))
+        self.angles.append([row[0] for row in p.getJointStates(hand, self.joints, physicsClientId=client)]
+                           if self.joints else [])
+        closest = p.getClosestPoints(hand, self.obj, self.cap, physicsClientId=client)
+        self.distances.append(min((row[8] for row in closest), default=float("nan")))
+        self.steps.append(state)
+
+    def shapes(self) -> list[dict]:
+        """Each visual shape of the hand in its link's frame: link (name), type, size
+        (box: full extents; cylinder and capsule: length, radius; sphere: radius), position,
+        quaternion (xyzw), rgba."""
+        rows = []
+        for row in p.getVisualShapeData(self.hand, physicsClientId=self.client):
+            rows.append({"link": self.link_names[row[1] + 1], "type": _SHAPES.get(row[2], "unknown"),
+                         "size": [float(x) for x in row[3]], "position": [float(x) for x in row[5]],
+                         "quaternion": [float(x) for x in row[6]], "rgba": [float(x) for x in row[7]]})
+        return rows
+
+    def timeline(self) -> dict:
+        poses = np.stack(self.poses) if self.poses else np.zeros((0, len(self.link_names), 7))
+        return {"steps": np.asarray(self.steps, dtype=np.int64), "link_names": self.link_names,
+                "link_position": poses[:, :, :3], "link_quaternion": poses[:, :, 3:],
+                "joint_names": self.joint_names, "joint_angles": np.asarray(self.angles, dtype=np.float64),
+                "distance": np.asarray(self.distances, dtype=np.float64), "shapes": self.link_shapes}
 
 
 def _stays_below(client: int, body: int, z: float, ceiling: float, gravity: float) -> bool:

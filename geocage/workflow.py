@@ -21,6 +21,7 @@ import os
 import shutil
 import signal
 import socket
+import subprocess
 import sys
 import threading
 import time
@@ -29,7 +30,7 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import recording, scheduling
+from . import recording, scheduling, viewer
 from .entities import entity_path, recording_id
 from .cache import PROJECT_ROOT, Store, Task, canonical_json, library_version, sha256_file, stage_libraries, \
     stage_sources
@@ -500,16 +501,20 @@ def merge_object_recordings(tasks: list[Task], store: Store, out_dir: Path, expe
     and ``aggregate.rrd`` with the run's tables and plots; ``jobs`` merges at a time (each
     is a ``rerun rrd route`` process)."""
     by_object: dict[str, list[Path]] = {}
+    entities: dict[str, list[str]] = {}  # the task entities of each object (aggregate: none, no layout)
     for task in tasks:
         rrd = store.path(task.stage, task.key) / "recording.rrd"
         if rrd.is_file():
             by_object.setdefault(task.label.get("object", task.stage), []).append(rrd)
+            if "object" in task.label:
+                entities.setdefault(task.label["object"], []).append(entity_path(task.stage, task.label))
 
     def merge(obj: str, paths: list[Path]) -> Path | None:
         target = out_dir / f"{obj}.rrd"
         # the merged file is remade only when the set of task recordings changed
         sources = target.with_name(f".{obj}.rrd.sources")
-        listing = canonical_json([experiment] + [str(p.parent.relative_to(store.root)) for p in paths])
+        listing = canonical_json([experiment, "recording id", obj, "layout 1"]
+                                 + [str(p.parent.relative_to(store.root)) for p in paths])
         if target.is_file() and sources.is_file() and sources.read_text() == listing:
             return target
         log(f"merging {len(paths)} recordings of {obj}")
@@ -518,6 +523,11 @@ def merge_object_recordings(tasks: list[Task], store: Store, out_dir: Path, expe
         except (RuntimeError, OSError) as exc:  # no rerun tool, a stalled merge: the tables still get published
             log(f"warning: the recordings of {obj} were not merged: {exc}")
             return None
+        if obj in entities:
+            try:
+                viewer.attach_blueprint(target, viewer.object_blueprint(entities[obj]), recording.APPLICATION_ID)
+            except (RuntimeError, OSError, subprocess.SubprocessError) as exc:
+                log(f"warning: {target.name} has no layout: {exc}")
         tmp = sources.with_name(f"{sources.name}.{os.getpid()}.{threading.get_ident()}.tmp")
         tmp.write_text(listing)
         os.replace(tmp, sources)

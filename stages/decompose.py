@@ -243,7 +243,6 @@ def run(ctx) -> dict:
     for index, (part_v, part_f) in enumerate(parts):
         color = tuple(int(c) for c in rng.integers(60, 240, size=3))
         recording.log_mesh(ctx.rec, f"{ctx.entity}/parts/{index:03d}", part_v, part_f, color=color)
-    recording.log_mesh(ctx.rec, f"{ctx.entity}/original", vertices, faces)
     stats = decomposition_stats(parts, vertices, faces)
     return {**{k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in stats.items()},
             "part_count": len(parts), "decompose_wall_time": wall}

@@ -60,7 +60,6 @@ def run(ctx) -> dict:
     points, normals = noisy_points(vertices, faces, ctx.params["sigma"], ctx.params["min_points"],
                                    ctx.params["seed"])
     write_ply(ctx.out / "points.ply", points, normals=normals)
-    recording.log_mesh(ctx.rec, f"{ctx.entity}/original", vertices, faces)
     recording.log_points(ctx.rec, f"{ctx.entity}/points", points, radius=0.003)
     return {"points": len(points), "original_vertices": len(vertices),
             "surface_samples": max(0, len(points) - len(vertices))}

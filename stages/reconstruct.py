@@ -146,7 +146,6 @@ def run(ctx) -> dict:
     points, carried = read_ply_normals(ctx.inputs["points"] / "points.ply")
     vertices, faces, info = reconstruct_surface(points, carried, **ctx.params)
     write_ply(ctx.out / "mesh.ply", vertices, faces)
-    recording.log_points(ctx.rec, f"{ctx.entity}/points", points, radius=0.003)
     recording.log_mesh(ctx.rec, f"{ctx.entity}/mesh", vertices, faces, color=(120, 170, 220))
     if info["poisson_components_dropped"]:
         ctx.warn(f"dropped {info['poisson_components_dropped']} small Poisson component(s)")

@@ -544,16 +544,22 @@ def run(ctx) -> dict:
     with open(ctx.out / "scores.npz", "wb") as handle:
         np.savez(handle, **{k: np.asarray(v) for k, v in arrays.items()})
 
-    base = ctx.entity
+    base = ctx.entity  # the mesh once, S as colours and both scores as per-vertex values; balls as subsets
     recording.log_mesh(ctx.rec, f"{base}/sphere_score", vertices, faces,
                        colors=recording.scalar_colors(result.sphere_score))
-    recording.log_mesh(ctx.rec, f"{base}/winding", vertices, faces,
-                       colors=recording.scalar_colors(result.winding))
+    ctx.rec.log(f"{base}/sphere_score", recording.rr.AnyValues(S=result.sphere_score, W=result.winding))
+    ctx.rec.log(f"{base}/winding", recording.rr.Points3D(vertices.astype(np.float32), radii=0.004,
+                                                         colors=recording.scalar_colors(result.winding)))
+    recording.log_text(ctx.rec, f"{base}/legend", "colours blue -> white -> red from min to max: S in "
+                       f"[{result.sphere_score.min() / np.pi:.3f}, {result.sphere_score.max() / np.pi:.3f}] pi "
+                       f"(sphere_score), W in [{result.winding.min() / np.pi:.3f}, {result.winding.max() / np.pi:.3f}]"
+                       " pi (winding); per-vertex values in sphere_score's S and W")
     for cage, ranking in (("S2", sphere_rank), ("S1", circle_rank)):
         for rank, p in enumerate(ranking):
-            ball_faces = faces[result.ball_faces(int(p))]
-            recording.log_mesh(ctx.rec, f"{base}/best_{cage}/{rank + 1}", vertices, ball_faces,
-                               color=(220, 60, 60) if rank == 0 else (240, 170, 120))
+            ball = result.ball(int(p))
+            ctx.rec.log(f"{base}/best_{cage}/{rank + 1}", recording.rr.Points3D(
+                vertices[ball].astype(np.float32), radii=0.008, colors=[(220, 60, 60) if rank == 0 else (240, 170, 120)]),
+                recording.rr.AnyValues(vertex_index=np.asarray(ball, dtype=np.int64)))
     path = vertices[result.path(p_circle)]
     if result.path_closed(p_circle) and len(path):
         path = np.vstack([path, path[:1]])

@@ -419,7 +419,8 @@ def hand_base_pose(point: np.ndarray, normal: np.ndarray, axis: np.ndarray | Non
 
 
 # --------------------------------------------------------------------------- runner
-SOURCES = ("geocage/meshio.py", "geocage/recording.py", "geocage/physics.py", "geocage/parts.py",
+SOURCES = ("geocage/meshio.py", "geocage/recording.py", "geocage/viewer.py", "geocage/shake.py",
+           "geocage/physics.py", "geocage/parts.py",
            "geocage/hands.py", "geocage/grasping.py", "geocage/closing.py", "data/hands/hexapus.yaml", "data/hands/two_finger.yaml",
            "data/hands/schunk_sdh.yaml", "data/hands/anthropomorphic.yaml")
 LIBRARIES = ("numpy", "scipy", "open3d", "pybullet")
@@ -494,10 +495,17 @@ def run(ctx) -> dict:
     with open(ctx.out / "grasp.json", "w") as handle:
         json.dump(grasp, handle, indent=1, sort_keys=True)
 
-    base = ctx.entity
-    recording.log_mesh(ctx.rec, f"{base}/object", original_v, original_f)
+    base = ctx.entity  # in the object's unit frame, as load/original (logged there, once per object)
     recording.log_points(ctx.rec, f"{base}/ball", noisy_v[ball], radius=0.25 * edge, color=(220, 60, 60))
     if hand == NET:
         ctx.rec.log(f"{base}/net", recording.rr.Points3D(centres.astype(np.float32), radii=radii.astype(np.float32),
                                                          colors=[(60, 90, 220)]))
+    else:  # the closed hand, drawn in metres under a transform back to object units
+        from geocage import viewer
+
+        closed_hand = viewer.closed_hand_links(grasp)
+        ctx.rec.log(f"{base}/hand", recording.rr.Transform3D(scale=1.0 / metres_per_unit), static=True)
+        viewer.log_hand_links(ctx.rec, f"{base}/hand", closed_hand["shapes"])
+        viewer.log_hand_pose(ctx.rec, f"{base}/hand", closed_hand["link_names"], closed_hand["link_position"][0],
+                             closed_hand["link_quaternion"][0])
     return {**summary, "centre_vertex": centre_vertex, "metres_per_unit": metres_per_unit}

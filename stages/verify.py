@@ -13,7 +13,7 @@ import numpy as np
 from geocage.shake import rotation_schedule, verify_grasp  # noqa: F401  (re-exported for callers)
 
 # --------------------------------------------------------------------------- runner
-SOURCES = ("geocage/shake.py", "geocage/physics.py", "geocage/recording.py", "geocage/parts.py", "geocage/hands.py",
+SOURCES = ("geocage/shake.py", "geocage/physics.py", "geocage/recording.py", "geocage/viewer.py", "geocage/parts.py", "geocage/hands.py",
            "geocage/grasping.py", "geocage/closing.py", "data/hands/hexapus.yaml", "data/hands/two_finger.yaml",
            "data/hands/schunk_sdh.yaml", "data/hands/anthropomorphic.yaml")
 LIBRARIES = ("pybullet", "numpy", "scipy")
@@ -33,7 +33,7 @@ def hand_of(grasp: dict, params: dict):
 def run(ctx) -> dict:
     import json
 
-    from geocage import recording
+    from geocage import recording, viewer
     from geocage.parts import load_parts
 
     grasp = json.loads((ctx.inputs["grasp"] / "grasp.json").read_text())
@@ -67,6 +67,18 @@ def run(ctx) -> dict:
         local = Rotation.from_quat(timeline["hand_quaternion"][0]).inv().apply(centres * mpu - start)
         ctx.rec.log(f"{base}/hand/net", rr.Points3D(local.astype(np.float32), radii=(radii * mpu).astype(np.float32),
                                                     colors=[(60, 90, 220)]), static=True)
+    ctx.rec.log(base, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)  # metres, gravity along -z
+    viewer.send_scalars(ctx.rec, f"{base}/plots/contact", steps[1:], timeline["contact"][1:].astype(float))
+    samples = timeline.get("hand_samples")
+    if samples is not None:
+        if grasp["hand"] != "net":
+            viewer.log_hand_links(ctx.rec, base, samples["shapes"])
+            viewer.send_link_poses(ctx.rec, base, samples["steps"], samples["link_names"],
+                                   samples["link_position"], samples["link_quaternion"])
+        viewer.send_scalars(ctx.rec, f"{base}/plots/distance", samples["steps"], samples["distance"])
+        for j, joint in enumerate(samples["joint_names"]):
+            viewer.send_scalars(ctx.rec, f"{base}/plots/joints/{joint}", samples["steps"],
+                                samples["joint_angles"][:, j])
     recording.log_text(ctx.rec, f"{base}/result", f"passed: **{record['passed']}**, fell: {record['fell']}, "
                        f"final distance {record['final_distance']}, contact steps {record['contact_steps']}, "
                        f"simulated {record['steps']} of {record['scheduled_steps']} steps (stopped: {record['decided_by']})")

@@ -68,3 +68,17 @@ def stage_counts(output: str) -> dict[str, tuple[int, int]]:
 @pytest.fixture
 def workdir(tmp_path: Path) -> Path:
     return tmp_path
+
+
+def assert_timelines_equal(first: dict, second: dict) -> None:
+    """Two verify_grasp timelines are identical, their hand samples included."""
+    import numpy as np
+
+    assert first.keys() == second.keys()
+    for key, value in first.items():
+        if isinstance(value, dict):
+            assert_timelines_equal(value, second[key])
+        elif isinstance(value, np.ndarray):
+            assert np.array_equal(value, second[key], equal_nan=True), key
+        else:
+            assert value == second[key], key

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from conftest import assert_timelines_equal
 from geocage import physics
 from stages.decompose import decompose_mesh, decomposition_stats
 from stages.synthesize import (SurfaceQuery, closest_point_on_triangles, hand_base_pose,
@@ -321,9 +322,9 @@ def test_the_same_task_replays_exactly():
     first = verify_grasp(ball_parts(), net, METRES_PER_UNIT, 11, record=True)
     second = verify_grasp(ball_parts(), net, METRES_PER_UNIT, 11, record=True)
     assert result_without_time(first) == result_without_time(second)
-    for key, value in first["timeline"].items():
-        assert np.array_equal(value, second["timeline"][key]), key
+    assert_timelines_equal(first["timeline"], second["timeline"])  # the hand samples too
     assert first["timeline"]["object_position"].shape == (1001, 3)
+    assert list(first["timeline"]["hand_samples"]["steps"]) == list(range(0, 1001, 10))
     other = verify_grasp(ball_parts(), net, METRES_PER_UNIT, 12)
     assert other["hand_pose"]["quaternion"] != first["hand_pose"]["quaternion"]
 

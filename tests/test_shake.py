@@ -14,6 +14,7 @@ import pybullet as p
 import pytest
 import trimesh
 
+from conftest import assert_timelines_equal
 from geocage import physics
 from geocage.grasping import load_hand_body
 from geocage.hands import load_hand, movable_joints
@@ -98,8 +99,7 @@ def test_a_reused_world_replays_a_fresh_one():
     reused = verify_grasp(ball(), first, METRES_PER_UNIT, 1, record=True, **FAST)
     assert {k: v for k, v in fresh.items() if k not in ("wall_time", "timeline")} == \
         {k: v for k, v in reused.items() if k not in ("wall_time", "timeline")}
-    for key, value in fresh["timeline"].items():
-        assert np.array_equal(value, reused["timeline"][key]), key
+    assert_timelines_equal(fresh["timeline"], reused["timeline"])
 
 
 def test_without_a_hand_only_the_floor_decides():

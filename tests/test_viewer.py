@@ -1,0 +1,101 @@
+"""What a researcher sees in the recordings: every hand drawn where the simulation has it,
+its motion and plots on the simulation timeline, each mesh once, a layout to open on."""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as p
+import pytest
+from scipy.spatial.transform import Rotation
+
+from conftest import run_pipeline, write_params
+from geocage import physics
+from geocage.grasping import load_hand_body
+from geocage.hands import load_hand, movable_joints
+from geocage.recording import recording_entities
+from geocage.shake import HandSampler
+
+HANDS = ["hexapus", "two_finger", "schunk_sdh", "anthropomorphic"]
+
+
+@pytest.mark.parametrize("name", HANDS)
+def test_sampled_link_shapes_sit_where_bullet_has_the_links(name):
+    """A box drawn at (link frame pose) x (its local visual frame) has its centre at the
+    centre of PyBullet's bounding box of that link, in random joint configurations."""
+    spec = load_hand(name)
+    rng = np.random.default_rng(3)
+    with physics.simulation() as client:
+        body, indices = load_hand_body(client, spec, 0.155, position=np.array([0.1, -0.2, 0.3]),
+                                       orientation=Rotation.from_rotvec([0.3, -0.5, 0.2]).as_quat(),
+                                       fixed_base=True)
+        sampler = HandSampler(client, body, body, every=1, distance_cap=0.0)
+        for _ in range(3):
+            for joint in movable_joints(spec):
+                low, high = p.getJointInfo(body, indices[joint], physicsClientId=client)[8:10]
+                p.resetJointState(body, indices[joint], rng.uniform(low, high), physicsClientId=client)
+            p.performCollisionDetection(physicsClientId=client)
+            sampler.sample(0)
+            timeline = sampler.timeline()
+            poses = dict(zip(timeline["link_names"], zip(timeline["link_position"][-1],
+                                                         timeline["link_quaternion"][-1])))
+            checked = 0
+            for shape in timeline["shapes"]:
+                if shape["type"] != "box":
+                    continue
+                position, quaternion = poses[shape["link"]]
+                centre = position + Rotation.from_quat(quaternion).apply(shape["position"])
+                link = timeline["link_names"].index(shape["link"]) - 1
+                low, high = (np.asarray(v) for v in p.getAABB(body, link, physicsClientId=client))
+                assert np.allclose(centre, 0.5 * (low + high), atol=2e-3), (shape["link"], centre, low, high)
+                checked += 1
+            assert checked >= 2
+            assert len(timeline["joint_angles"][-1]) == len(timeline["joint_names"]) > 0
+
+
+@pytest.fixture(scope="module")
+def cup_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("viewer")
+    params = write_params(tmp, ["cup"], extra={"hands": {"S2": ["net", "hexapus", "schunk_sdh", "anthropomorphic"],
+                                                         "S1": ["two_finger"]}, "verify": {"motions": 2},
+                                               "decompose": {"max_faces": 2000, "mcts_iterations": 40,
+                                                             "resolution": 1000}})
+    store, reports = tmp / "derived", tmp / "reports"
+    assert run_pipeline(params, store, reports=reports) == 0
+    return {"store": store, "reports": reports, "cup": reports / "recordings" / "cup.rrd"}
+
+
+def test_every_hand_has_link_entities_moving_per_step_and_plots(cup_run):
+    from rerun.chunk import RrdReader
+
+    entities = recording_entities(cup_run["cup"])
+    for hand, cage in (("hexapus", "S2"), ("schunk_sdh", "S2"), ("anthropomorphic", "S2"), ("two_finger", "S1")):
+        base = f"/verify/k01/s1/{hand}/{cage}"
+        links = {e.split("/links/", 1)[1].split("/")[0] for e in entities if e.startswith(base + "/links/")}
+        assert "base" in links and len(links) >= 4, (hand, links)
+        assert any(e.startswith(f"{base}/links/") and e.endswith("/shape") for e in entities)
+        for plot in ("distance", "contact"):
+            assert f"{base}/plots/{plot}" in entities
+        assert any(e.startswith(f"{base}/plots/joints/") for e in entities)
+        assert any(e.startswith(f"/synthesize/k01/s1/{hand}/{cage}/hand/links/") for e in entities)
+    assert "/verify/k01/s1/net/S2/plots/distance" in entities and "/verify/k01/s1/net/S2/hand/net" in entities
+    # the link transforms are columns on sim_step, one row per sampled state
+    reader = RrdReader(cup_run["cup"])
+    rows = {}
+    for chunk in reader.stream():
+        path = str(chunk.entity_path)
+        if path.startswith("/verify/k01/s1/schunk_sdh/S2/links/") and path.count("/") == 7:
+            rows[path] = rows.get(path, 0) + chunk.num_rows
+    assert len(rows) >= 4 and min(rows.values()) >= 2, rows
+
+
+def test_each_mesh_is_logged_once_and_the_layout_is_there(cup_run):
+    from rerun.chunk import RrdReader
+
+    entities = recording_entities(cup_run["cup"])
+    originals = [e for e in entities if e.endswith("/original")]
+    assert originals == ["/load/original"]
+    assert not any(e.startswith("/synthesize/") and e.endswith("/object") for e in entities)
+    assert "/noise/k01/original" not in entities and "/reconstruct/k01/points" not in entities
+    assert "/scores/k01/s1/legend" in entities
+    [blueprint] = RrdReader(cup_run["cup"]).blueprints()
+    assert blueprint.application_id == "geocage"
