@@ -44,6 +44,7 @@ from __future__ import annotations
 import numpy as np
 import pybullet as p
 
+from geocage import tracing
 from geocage.hands import HandSpec, apply_couplings, chain_reach
 
 APPROACHES = ("palm", "any_link")
@@ -57,6 +58,7 @@ def set_joint_angles(client: int, body: int, indices: dict, angles: dict) -> Non
     """Reset joints to angles (rad), velocities to 0."""
     for name, angle in angles.items():
         p.resetJointState(body, indices[name], float(angle), 0.0, physicsClientId=client)
+    tracing.notify(client, body)
 
 
 def set_closing(client: int, body: int, spec: HandSpec, indices: dict, angles: dict, names) -> None:
@@ -82,6 +84,7 @@ def move_base(client: int, body: int, position: np.ndarray, orientation: np.ndar
                                     np.asarray(orientation, dtype=float).tolist(),
                                     local_position, local_orientation)
     p.resetBasePositionAndOrientation(body, inertial[0], inertial[1], physicsClientId=client)
+    tracing.notify(client, body)
 
 
 def link_distances(client: int, hand: int, obj: int, radius: float) -> dict:
@@ -149,6 +152,7 @@ def approach(client: int, hand: int, obj: int, spec: HandSpec, indices: dict, an
     """
     if mode not in APPROACHES:
         raise ValueError(f"approach mode must be one of {APPROACHES}, got {mode!r}")
+    tracing.set_phase("approach")
     offset = float(start_offset)
     move_base(client, hand, centre + offset * direction, orientation)
     finger_of_link = {indices[joint.name]: joint.finger for joint in spec.joints}
@@ -226,6 +230,7 @@ def autoclose(client: int, hand: int, obj: int, spec: HandSpec, indices: dict, a
     """Close the fingers (module doc); ``angles`` is updated in place. Returns the steps taken."""
     if mode not in AUTOCLOSES:
         raise ValueError(f"autoclose mode must be one of {AUTOCLOSES}, got {mode!r}")
+    tracing.set_phase("autoclose")
     closing = {finger: spec.closing_joints(finger) for finger in spec.fingers}
     chain = {finger: [indices[joint.name] for joint in spec.finger_joints(finger)] for finger in spec.fingers}
     # links a joint moves: its own and those of the finger's later joints

@@ -279,8 +279,8 @@ def verify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_pe
         Also return a per-step ``timeline`` (numpy arrays, not JSON).
     record_every : int
         With ``record``: every this many steps (and at the start and the last step) the
-        timeline's ``hand_samples`` hold each hand link's world pose, the joint angles
-        and the hand-object distance, for drawing the hand (read-only queries).
+        timeline's ``hand_samples`` hold each hand link's world pose and the joint angles,
+        for drawing the hand (read-only queries).
 
     Returns
     -------
@@ -296,11 +296,13 @@ def verify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_pe
         object axes; hand = its reference frame), ``hand_initial_pose``, ``wall_time`` (s).
         ``timeline`` (record=True): ``time`` (T,), ``hand_position`` (T, 3),
         ``hand_quaternion`` (T, 4), ``object_position`` (T, 3), ``object_quaternion``
-        (T, 4), ``contact`` (T,) bool, for T = steps + 1 states (the first is the start);
-        ``hand_samples`` (None without a hand): ``steps`` (S,) state indices,
+        (T, 4), ``contact`` (T,) bool, ``distance`` (T,) m (the nearest hand-object
+        contact point Bullet keeps, NaN beyond its contact breaking threshold), for
+        T = steps + 1 states (the first is the start);
+        ``hand_samples`` (None without an articulated hand): ``steps`` (S,) state indices,
         ``link_names`` (L,), ``link_position`` (S, L, 3), ``link_quaternion`` (S, L, 4)
         of the URDF link frames (the base first), ``joint_names`` (J,), ``joint_angles``
-        (S, J) rad, ``distance`` (S,) m, ``shapes``: the visual shapes per link.
+        (S, J) rad, ``shapes``: the visual shapes per link.
     """
     if metres_per_unit <= 0:
         raise ValueError(f"metres_per_unit must be > 0, got {metres_per_unit}")
@@ -322,9 +324,8 @@ def verify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_pe
         scene = build_scene(client, parts, builder, metres_per_unit, density=density, friction=friction,
                             gravity=gravity, floor_depth=floor_depth, distance_threshold=distance_threshold,
                             max_force_factor=max_force_factor, inset_margin=inset_margin)
-        sampler = HandSampler(client, scene.hand, scene.obj.body_id, record_every,
-                               distance_cap=max(4.0 * distance_threshold, 0.05)) \
-            if record and scene.hand is not None else None
+        articulated = scene.hand is not None and p.getNumJoints(scene.hand, physicsClientId=client) > 0
+        sampler = HandSampler(client, scene.hand, record_every) if record and articulated else None
         run = _shake(scene, schedule, settle_steps, gravity=gravity,
                      touch_tolerance=1e-3 * metres_per_unit,  # "touching": within 0.1 % of the radius
                      reach_margin=2.0 * distance_threshold, stop=stop, sampler=sampler)
@@ -366,6 +367,8 @@ def verify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_pe
             "hand_position": hand_poses[0], "hand_quaternion": hand_poses[1],
             "object_position": object_poses[0], "object_quaternion": object_poses[1],
             "contact": np.concatenate([[False], run.contact]),
+            # the nearest contact point Bullet keeps (up to its contact breaking threshold); nan beyond
+            "distance": np.concatenate([[np.nan], np.where(np.isfinite(run.gap), run.gap, np.nan)]),
             "hand_samples": sampler.timeline() if sampler is not None else None,
         }
     return result
@@ -378,6 +381,7 @@ class _Run(NamedTuple):
     contact: np.ndarray  # (steps,) bool: hand and object touching after each step
     object_base: np.ndarray  # (steps + 1, 7): position, xyzw of the object's base frame
     hand_base: np.ndarray | None  # (steps + 1, 7) of the hand's base, None without a hand
+    gap: np.ndarray  # (steps,) m: nearest hand-object contact point after each step, inf if none
 
 
 def _shake(scene: Scene, schedule: np.ndarray, settle_steps: int, *, gravity: float,
@@ -394,6 +398,7 @@ def _shake(scene: Scene, schedule: np.ndarray, settle_steps: int, *, gravity: fl
     object_base = np.empty((total + 1, 7))
     hand_base = np.empty((total + 1, 7)) if hand is not None else None
     contact = np.zeros(total, dtype=bool)
+    gap = np.full(total, np.inf)  # nearest contact point of hand and object after each step (inf: none)
     position, orientation = p.getBasePositionAndOrientation(obj, physicsClientId=client)
     object_base[0] = (*position, *orientation)
     if hand is not None:
@@ -422,7 +427,8 @@ def _shake(scene: Scene, schedule: np.ndarray, settle_steps: int, *, gravity: fl
         if hand is not None:
             hand_position, hand_orientation = p.getBasePositionAndOrientation(hand, physicsClientId=client)
             hand_base[index + 1] = (*hand_position, *hand_orientation)
-            contact[index] = physics.in_contact(client, hand, obj, touch_tolerance)
+            gap[index] = _contact_distance(client, hand, obj)
+            contact[index] = gap[index] <= touch_tolerance  # as physics.in_contact, from the same query
         if not fell and position[2] <= floor_near:
             fell = physics.in_contact(client, obj, scene.floor, touch_tolerance)
         if sampler is not None and (index + 1) % sampler.every == 0:
@@ -439,7 +445,14 @@ def _shake(scene: Scene, schedule: np.ndarray, settle_steps: int, *, gravity: fl
     if sampler is not None and steps % sampler.every:
         sampler.sample(steps)  # the last state, whatever the step
     return _Run(steps, fell, decided_by, contact[:steps], object_base[:steps + 1],
-                None if hand_base is None else hand_base[:steps + 1])
+                None if hand_base is None else hand_base[:steps + 1], gap[:steps])
+
+
+def _contact_distance(client: int, body_a: int, body_b: int) -> float:
+    """Smallest distance (m) among the contact points Bullet keeps for two bodies after a
+    step (it keeps points up to the contact breaking threshold apart); inf when none."""
+    points = p.getContactPoints(bodyA=body_a, bodyB=body_b, physicsClientId=client)
+    return min((point[8] for point in points), default=np.inf)
 
 
 _SHAPES = {p.GEOM_BOX: "box", p.GEOM_CYLINDER: "cylinder", p.GEOM_SPHERE: "sphere", p.GEOM_CAPSULE: "capsule",
@@ -448,12 +461,11 @@ _SHAPES = {p.GEOM_BOX: "box", p.GEOM_CYLINDER: "cylinder", p.GEOM_SPHERE: "spher
 
 class HandSampler:
     """What a viewer needs to draw the hand over time, every ``every``-th state: the world
-    pose of every link's frame (the base first), the joint angles and the hand-object
-    distance (NaN beyond ``distance_cap`` m). Read-only queries after a step: they do
-    not change the simulation."""
+    pose of every link's frame (the base first) and the joint angles. Read-only queries
+    after a step (no collision query: they do not change the simulation, and cost little)."""
 
-    def __init__(self, client: int, hand: int, obj: int, every: int, distance_cap: float):
-        self.client, self.hand, self.obj, self.every, self.cap = client, hand, obj, max(1, int(every)), distance_cap
+    def __init__(self, client: int, hand: int, every: int):
+        self.client, self.hand, self.every = client, hand, max(1, int(every))
         self.links = list(range(p.getNumJoints(hand, physicsClientId=client)))
         info = [p.getJointInfo(hand, j, physicsClientId=client) for j in self.links]
         self.joints = [j for j, row in zip(self.links, info) if row[2] != p.JOINT_FIXED]
@@ -465,7 +477,6 @@ class HandSampler:
         self.steps: list[int] = []
         self.poses: list[np.ndarray] = []
         self.angles: list[list[float]] = []
-        self.distances: list[float] = []
 
     def sample(self, state: int) -> None:
         client, hand = self.client, self.hand
@@ -478,8 +489,6 @@ class HandSampler:
         self.poses.append(np.asarray(poses, dtype=np.float64))
         self.angles.append([row[0] for row in p.getJointStates(hand, self.joints, physicsClientId=client)]
                            if self.joints else [])
-        closest = p.getClosestPoints(hand, self.obj, self.cap, physicsClientId=client)
-        self.distances.append(min((row[8] for row in closest), default=float("nan")))
         self.steps.append(state)
 
     def shapes(self) -> list[dict]:
@@ -498,7 +507,7 @@ class HandSampler:
         return {"steps": np.asarray(self.steps, dtype=np.int64), "link_names": self.link_names,
                 "link_position": poses[:, :, :3], "link_quaternion": poses[:, :, 3:],
                 "joint_names": self.joint_names, "joint_angles": np.asarray(self.angles, dtype=np.float64),
-                "distance": np.asarray(self.distances, dtype=np.float64), "shapes": self.link_shapes}
+                "shapes": self.link_shapes}
 
 
 def _stays_below(client: int, body: int, z: float, ceiling: float, gravity: float) -> bool:

@@ -1,10 +1,11 @@
 """What the recordings show beyond the meshes: the hands, their motion and the plots
 under them, and the layout a merged recording opens with.
 
-* :func:`log_hand_links` draws a hand's links once (static, each shape in its link's
-  frame, ``<base>/links/<link>/shape``) and :func:`send_link_poses` moves them: one
-  ``Transform3D`` column per link on the ``sim_step`` timeline (world poses of the
-  URDF link frames, in metres).
+* :func:`log_hand` draws a hand's links moving through sampled states: one entity per
+  kind of shape (``<base>/hand_links/boxes``, ``cylinders``), sizes and colours
+  static, every shape's world centre and orientation per state in one column on the
+  ``sim_step`` (verify) or ``synth_step`` (synthesize) timeline; :func:`log_hand_static`
+  draws one pose.
 * :func:`send_scalars` puts joint angles, the hand-object distance and the contact flag
   on the same timeline (``<base>/plots/...``), so a time-series view shows them under
   the 3D view.
@@ -18,64 +19,96 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
-SIM_TIMELINE = "sim_step"
+SIM_TIMELINE = "sim_step"  # verify: simulation steps
+SYNTH_TIMELINE = "synth_step"  # synthesize: the hand's states through approach and autoclose
 
 
-def log_hand_links(rec: rr.RecordingStream, base: str, shapes: list[dict], *, static: bool = True) -> None:
-    """Each link's visual shapes under ``<base>/links/<link>/shape`` (link frame, metres).
+def shapes_in_world(shapes: list[dict], link_names: list[str], positions: np.ndarray,
+                    quaternions: np.ndarray) -> dict[str, dict]:
+    """Every visual shape of the hand in the world, per state.
 
-    shapes : dicts with link, type (box, cylinder, sphere, capsule), size, position,
-    quaternion (xyzw) and rgba, as ``geocage.shake`` samples them from PyBullet."""
-    by_link: dict[str, list[dict]] = {}
-    for shape in shapes:
-        by_link.setdefault(shape["link"], []).append(shape)
-    for link, items in by_link.items():
-        entity = f"{base}/links/{link}/shape"
-        boxes = [s for s in items if s["type"] == "box"]
-        cylinders = [s for s in items if s["type"] in ("cylinder", "capsule")]
-        spheres = [s for s in items if s["type"] == "sphere"]
-        colours = lambda group: [[int(255 * c) for c in s["rgba"][:3]] for s in group]  # noqa: E731
-        if boxes:
-            rec.log(entity, rr.Boxes3D(centers=[s["position"] for s in boxes],
-                                       half_sizes=[[0.5 * x for x in s["size"][:3]] for s in boxes],
-                                       quaternions=[rr.Quaternion(xyzw=s["quaternion"]) for s in boxes],
-                                       colors=colours(boxes), fill_mode="solid"), static=static)
-        if cylinders:
-            rec.log(f"{entity}_round", rr.Cylinders3D(lengths=[s["size"][0] for s in cylinders],
-                                                      radii=[s["size"][1] for s in cylinders],
-                                                      centers=[s["position"] for s in cylinders],
-                                                      quaternions=[rr.Quaternion(xyzw=s["quaternion"])
-                                                                   for s in cylinders],
-                                                      colors=colours(cylinders), fill_mode="solid"),
-                    static=static)
-        if spheres:
-            rec.log(f"{entity}_sphere", rr.Ellipsoids3D(centers=[s["position"] for s in spheres],
-                                                        half_sizes=[[s["size"][0]] * 3 for s in spheres],
-                                                        colors=colours(spheres), fill_mode="solid"), static=static)
+    shapes : dicts (link, type, size, position, quaternion xyzw, rgba) in link frames;
+    positions (S, L, 3), quaternions (S, L, 4): the link frames' world poses at S states.
+    Returns per kind ("box", "cylinder", "sphere") ``centers`` (S, n, 3), ``quaternions``
+    (S, n, 4) and the constant ``sizes`` (n, 3) (box: full extents; cylinder: length,
+    radius, 0; sphere: radius, 0, 0) and ``colors`` (n, 3) uint8."""
+    from scipy.spatial.transform import Rotation
+
+    kinds = {"box": "box", "cylinder": "cylinder", "capsule": "cylinder", "sphere": "sphere"}
+    out: dict[str, dict] = {}
+    for kind in ("box", "cylinder", "sphere"):
+        group = [s for s in shapes if kinds.get(s["type"]) == kind]
+        if not group:
+            continue
+        link = np.array([link_names.index(s["link"]) for s in group])
+        local_p = np.array([s["position"] for s in group], dtype=np.float64)
+        local_q = np.array([s["quaternion"] for s in group], dtype=np.float64)
+        states = positions.shape[0]
+        frame = Rotation.from_quat(quaternions[:, link].reshape(-1, 4))
+        centers = positions[:, link].reshape(-1, 3) + frame.apply(np.tile(local_p, (states, 1)))
+        rotations = frame * Rotation.from_quat(np.tile(local_q, (states, 1)))
+        sizes = np.zeros((len(group), 3))
+        for i, shape in enumerate(group):
+            size = shape["size"][:3]
+            sizes[i, :len(size)] = size
+        out[kind] = {"centers": centers.reshape(states, len(group), 3),
+                     "quaternions": rotations.as_quat().reshape(states, len(group), 4), "sizes": sizes,
+                     "colors": np.array([[int(255 * c) for c in s["rgba"][:3]] for s in group], dtype=np.uint8)}
+    return out
 
 
-def send_link_poses(rec: rr.RecordingStream, base: str, steps: np.ndarray, link_names: list[str],
+def _entity(base: str, kind: str) -> str:
+    return f"{base}/hand_links/" + {"box": "boxes", "cylinder": "cylinders", "sphere": "spheres"}[kind]
+
+
+def _archetype(kind: str, data: dict, **pose):
+    """The archetype drawing ``data``'s shapes (sizes, colours; and ``pose`` if given)."""
+    if kind == "box":
+        return rr.Boxes3D.from_fields(half_sizes=0.5 * data["sizes"], colors=data["colors"], fill_mode="solid",
+                                      **pose)
+    if kind == "cylinder":
+        return rr.Cylinders3D.from_fields(lengths=data["sizes"][:, 0], radii=data["sizes"][:, 1],
+                                          colors=data["colors"], fill_mode="solid", **pose)
+    return rr.Ellipsoids3D.from_fields(half_sizes=np.repeat(data["sizes"][:, :1], 3, axis=1), colors=data["colors"],
+                                       fill_mode="solid", **pose)
+
+
+_COLUMNS = {"box": rr.Boxes3D, "cylinder": rr.Cylinders3D, "sphere": rr.Ellipsoids3D}
+
+
+def log_hand(rec: rr.RecordingStream, base: str, shapes: list[dict], link_names: list[str], steps: np.ndarray,
+             positions: np.ndarray, quaternions: np.ndarray, *, timeline: str = SIM_TIMELINE) -> None:
+    """The hand's links moving through the states ``steps`` (S,) of ``timeline``: one
+    entity per kind of shape (``<base>/hand_links/boxes``, ``cylinders``, ``spheres``),
+    sizes and colours static, centres and orientations one column each: a few chunks per
+    task, not two per link (a chunk costs about a kilobyte and merging time)."""
+    index = [rr.TimeColumn(timeline, sequence=np.asarray(steps, dtype=np.int64))]
+    for kind, data in shapes_in_world(shapes, link_names, positions, quaternions).items():
+        rec.log(_entity(base, kind), _archetype(kind, data), static=True)
+        count = data["sizes"].shape[0]
+        rec.send_columns(_entity(base, kind), indexes=index, columns=_COLUMNS[kind].columns(
+            centers=data["centers"].reshape(-1, 3).astype(np.float32),
+            quaternions=data["quaternions"].reshape(-1, 4).astype(np.float32)).partition([count] * len(steps)))
+
+
+def log_hand_static(rec: rr.RecordingStream, base: str, shapes: list[dict], link_names: list[str],
                     positions: np.ndarray, quaternions: np.ndarray) -> None:
-    """World pose of each link (S, L, 3) / (S, L, 4 xyzw) at the states ``steps`` (S,)."""
-    index = [rr.TimeColumn(SIM_TIMELINE, sequence=np.asarray(steps, dtype=np.int64))]
-    for k, link in enumerate(link_names):
-        rec.send_columns(f"{base}/links/{link}", indexes=index, columns=rr.Transform3D.columns(
-            translation=np.ascontiguousarray(positions[:, k], dtype=np.float32),
-            quaternion=np.ascontiguousarray(quaternions[:, k], dtype=np.float32)))
+    """One pose of the hand (link frames (L, 3) / (L, 4)), static: a hand as placed."""
+    for kind, data in shapes_in_world(shapes, link_names, positions[None], quaternions[None]).items():
+        rec.log(_entity(base, kind), _archetype(kind, data, centers=data["centers"][0].astype(np.float32),
+                                                quaternions=data["quaternions"][0].astype(np.float32)), static=True)
 
 
-def log_hand_pose(rec: rr.RecordingStream, base: str, link_names: list[str], positions: np.ndarray,
-                  quaternions: np.ndarray) -> None:
-    """One static pose of every link (L, 3) / (L, 4): a hand shown as it was placed."""
-    for k, link in enumerate(link_names):
-        rec.log(f"{base}/links/{link}", rr.Transform3D(translation=positions[k],
-                                                       quaternion=rr.Quaternion(xyzw=quaternions[k])), static=True)
-
-
-def send_scalars(rec: rr.RecordingStream, entity: str, steps: np.ndarray, values: np.ndarray) -> None:
-    """A scalar series (S,) at the states ``steps`` on the simulation timeline."""
-    rec.send_columns(entity, indexes=[rr.TimeColumn(SIM_TIMELINE, sequence=np.asarray(steps, dtype=np.int64))],
-                     columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)))
+def send_scalars(rec: rr.RecordingStream, entity: str, steps: np.ndarray, values: np.ndarray,
+                 names: list[str] | None = None, *, timeline: str = SIM_TIMELINE) -> None:
+    """Scalar series at the states ``steps`` (S,) on ``timeline``: ``values`` (S,) one
+    series, or (S, J) J series on one entity (named by ``names``, static)."""
+    values = np.asarray(values, dtype=np.float64)
+    columns = values.shape[1] if values.ndim == 2 else 1
+    if names is not None:
+        rec.log(entity, rr.SeriesLines(names=names), static=True)
+    rec.send_columns(entity, indexes=[rr.TimeColumn(timeline, sequence=np.asarray(steps, dtype=np.int64))],
+                     columns=rr.Scalars.columns(scalars=values.reshape(-1)).partition([columns] * len(values)))
 
 
 def object_blueprint(entities: list[str], *, sample: int = 1, grasp: str | None = None):
@@ -124,7 +157,7 @@ def closed_hand_links(grasp: dict) -> dict:
     builder = articulated_hand_builder(grasp)
     with physics.simulation(gravity=0.0) as client:
         body = builder(client, physics.HandContext(grasp["metres_per_unit"], 1.0, 1.0)).body_id
-        sampler = HandSampler(client, body, body, every=1, distance_cap=0.0)
+        sampler = HandSampler(client, body, every=1)
         sampler.sample(0)
         return sampler.timeline()
 

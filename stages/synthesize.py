@@ -419,7 +419,7 @@ def hand_base_pose(point: np.ndarray, normal: np.ndarray, axis: np.ndarray | Non
 
 
 # --------------------------------------------------------------------------- runner
-SOURCES = ("geocage/meshio.py", "geocage/recording.py", "geocage/viewer.py", "geocage/shake.py",
+SOURCES = ("geocage/meshio.py", "geocage/recording.py", "geocage/viewer.py", "geocage/shake.py", "geocage/tracing.py",
            "geocage/physics.py", "geocage/parts.py",
            "geocage/hands.py", "geocage/grasping.py", "geocage/closing.py", "data/hands/hexapus.yaml", "data/hands/two_finger.yaml",
            "data/hands/schunk_sdh.yaml", "data/hands/anthropomorphic.yaml")
@@ -486,9 +486,12 @@ def run(ctx) -> dict:
 
         options = dict(params["hand"])
         options["approach_mode"], options["autoclose_mode"] = options.pop("approach"), options.pop("autoclose")
-        closed = synthesize_hand_grasp(parts, hand, points[0], normals[0], np.asarray(axis), cage,
-                                       metres_per_unit, line_centre=np.asarray(line_centre),
-                                       finger_length=params["finger_length"], **options)
+        from geocage import tracing
+
+        with tracing.trace() as trace:  # every pose approach and autoclose put the hand in, for the recording
+            closed = synthesize_hand_grasp(parts, hand, points[0], normals[0], np.asarray(axis), cage,
+                                           metres_per_unit, line_centre=np.asarray(line_centre),
+                                           finger_length=params["finger_length"], **options)
         grasp.update(closed)
         summary = {k: closed[k] for k in ("min_distance", "all_fingers_closed", "approach_blocked",
                                           "approach_attempts", "palm_distance") if k in closed}
@@ -500,12 +503,17 @@ def run(ctx) -> dict:
     if hand == NET:
         ctx.rec.log(f"{base}/net", recording.rr.Points3D(centres.astype(np.float32), radii=radii.astype(np.float32),
                                                          colors=[(60, 90, 220)]))
-    else:  # the closed hand, drawn in metres under a transform back to object units
+    else:  # the hand through approach and autoclose, in metres under a transform back to object units
         from geocage import viewer
 
         closed_hand = viewer.closed_hand_links(grasp)
+        phases, poses = trace.states(limit=60)
+        closed_pose = np.concatenate([closed_hand["link_position"], closed_hand["link_quaternion"]], axis=2)
+        poses = np.concatenate([poses, closed_pose]) if len(phases) else closed_pose
         ctx.rec.log(f"{base}/hand", recording.rr.Transform3D(scale=1.0 / metres_per_unit), static=True)
-        viewer.log_hand_links(ctx.rec, f"{base}/hand", closed_hand["shapes"])
-        viewer.log_hand_pose(ctx.rec, f"{base}/hand", closed_hand["link_names"], closed_hand["link_position"][0],
-                             closed_hand["link_quaternion"][0])
+        viewer.log_hand(ctx.rec, f"{base}/hand", closed_hand["shapes"], closed_hand["link_names"],
+                        np.arange(len(poses)), poses[:, :, :3], poses[:, :, 3:], timeline=viewer.SYNTH_TIMELINE)
+        ctx.rec.send_columns(f"{base}/phase", indexes=[recording.rr.TimeColumn(viewer.SYNTH_TIMELINE,
+                                                                                sequence=np.arange(len(poses)))],
+                             columns=recording.rr.TextLog.columns(text=phases + ["closed (as verify loads it)"]))
     return {**summary, "centre_vertex": centre_vertex, "metres_per_unit": metres_per_unit}

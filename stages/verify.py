@@ -13,7 +13,7 @@ import numpy as np
 from geocage.shake import rotation_schedule, verify_grasp  # noqa: F401  (re-exported for callers)
 
 # --------------------------------------------------------------------------- runner
-SOURCES = ("geocage/shake.py", "geocage/physics.py", "geocage/recording.py", "geocage/viewer.py", "geocage/parts.py", "geocage/hands.py",
+SOURCES = ("geocage/shake.py", "geocage/physics.py", "geocage/recording.py", "geocage/viewer.py", "geocage/tracing.py", "geocage/parts.py", "geocage/hands.py",
            "geocage/grasping.py", "geocage/closing.py", "data/hands/hexapus.yaml", "data/hands/two_finger.yaml",
            "data/hands/schunk_sdh.yaml", "data/hands/anthropomorphic.yaml")
 LIBRARIES = ("pybullet", "numpy", "scipy")
@@ -69,16 +69,14 @@ def run(ctx) -> dict:
                                                     colors=[(60, 90, 220)]), static=True)
     ctx.rec.log(base, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)  # metres, gravity along -z
     viewer.send_scalars(ctx.rec, f"{base}/plots/contact", steps[1:], timeline["contact"][1:].astype(float))
+    viewer.send_scalars(ctx.rec, f"{base}/plots/distance", steps[1:], timeline["distance"][1:])
     samples = timeline.get("hand_samples")
-    if samples is not None:
-        if grasp["hand"] != "net":
-            viewer.log_hand_links(ctx.rec, base, samples["shapes"])
-            viewer.send_link_poses(ctx.rec, base, samples["steps"], samples["link_names"],
-                                   samples["link_position"], samples["link_quaternion"])
-        viewer.send_scalars(ctx.rec, f"{base}/plots/distance", samples["steps"], samples["distance"])
-        for j, joint in enumerate(samples["joint_names"]):
-            viewer.send_scalars(ctx.rec, f"{base}/plots/joints/{joint}", samples["steps"],
-                                samples["joint_angles"][:, j])
+    if samples is not None and grasp["hand"] != "net":
+        viewer.log_hand(ctx.rec, base, samples["shapes"], samples["link_names"], samples["steps"],
+                        samples["link_position"], samples["link_quaternion"])
+        if samples["joint_names"]:
+            viewer.send_scalars(ctx.rec, f"{base}/plots/joints", samples["steps"], samples["joint_angles"],
+                                names=samples["joint_names"])
     recording.log_text(ctx.rec, f"{base}/result", f"passed: **{record['passed']}**, fell: {record['fell']}, "
                        f"final distance {record['final_distance']}, contact steps {record['contact_steps']}, "
                        f"simulated {record['steps']} of {record['scheduled_steps']} steps (stopped: {record['decided_by']})")

@@ -324,7 +324,7 @@ def test_the_same_task_replays_exactly():
     assert result_without_time(first) == result_without_time(second)
     assert_timelines_equal(first["timeline"], second["timeline"])  # the hand samples too
     assert first["timeline"]["object_position"].shape == (1001, 3)
-    assert list(first["timeline"]["hand_samples"]["steps"]) == list(range(0, 1001, 10))
+    assert first["timeline"]["distance"].shape == (1001,) and first["timeline"]["hand_samples"] is None  # a net
     other = verify_grasp(ball_parts(), net, METRES_PER_UNIT, 12)
     assert other["hand_pose"]["quaternion"] != first["hand_pose"]["quaternion"]
 

@@ -28,7 +28,7 @@ def test_sampled_link_shapes_sit_where_bullet_has_the_links(name):
         body, indices = load_hand_body(client, spec, 0.155, position=np.array([0.1, -0.2, 0.3]),
                                        orientation=Rotation.from_rotvec([0.3, -0.5, 0.2]).as_quat(),
                                        fixed_base=True)
-        sampler = HandSampler(client, body, body, every=1, distance_cap=0.0)
+        sampler = HandSampler(client, body, every=1)
         for _ in range(3):
             for joint in movable_joints(spec):
                 low, high = p.getJointInfo(body, indices[joint], physicsClientId=client)[8:10]
@@ -64,28 +64,49 @@ def cup_run(tmp_path_factory):
     return {"store": store, "reports": reports, "cup": reports / "recordings" / "cup.rrd"}
 
 
-def test_every_hand_has_link_entities_moving_per_step_and_plots(cup_run):
+def test_every_hand_is_drawn_moving_with_its_plots(cup_run):
     from rerun.chunk import RrdReader
 
     entities = recording_entities(cup_run["cup"])
     for hand, cage in (("hexapus", "S2"), ("schunk_sdh", "S2"), ("anthropomorphic", "S2"), ("two_finger", "S1")):
         base = f"/verify/k01/s1/{hand}/{cage}"
-        links = {e.split("/links/", 1)[1].split("/")[0] for e in entities if e.startswith(base + "/links/")}
-        assert "base" in links and len(links) >= 4, (hand, links)
-        assert any(e.startswith(f"{base}/links/") and e.endswith("/shape") for e in entities)
-        for plot in ("distance", "contact"):
-            assert f"{base}/plots/{plot}" in entities
-        assert any(e.startswith(f"{base}/plots/joints/") for e in entities)
-        assert any(e.startswith(f"/synthesize/k01/s1/{hand}/{cage}/hand/links/") for e in entities)
+        assert f"{base}/hand_links/boxes" in entities, hand
+        for plot in ("distance", "contact", "joints"):
+            assert f"{base}/plots/{plot}" in entities, (hand, plot)
+        assert f"/synthesize/k01/s1/{hand}/{cage}/hand/hand_links/boxes" in entities
+        assert f"/synthesize/k01/s1/{hand}/{cage}/phase" in entities
+    assert "/verify/k01/s1/schunk_sdh/S2/hand_links/cylinders" in entities  # its round palm
     assert "/verify/k01/s1/net/S2/plots/distance" in entities and "/verify/k01/s1/net/S2/hand/net" in entities
-    # the link transforms are columns on sim_step, one row per sampled state
-    reader = RrdReader(cup_run["cup"])
-    rows = {}
-    for chunk in reader.stream():
+    # every box moves: one row per sampled state on sim_step (the start, every 10th state, the last),
+    # all of a hand's boxes in each row; synthesize's states on synth_step
+    rows, instances = {}, {}
+    for chunk in RrdReader(cup_run["cup"]).stream():
         path = str(chunk.entity_path)
-        if path.startswith("/verify/k01/s1/schunk_sdh/S2/links/") and path.count("/") == 7:
+        if path.endswith("/hand_links/boxes") and not chunk.is_static:
             rows[path] = rows.get(path, 0) + chunk.num_rows
-    assert len(rows) >= 4 and min(rows.values()) >= 2, rows
+    sdh = "/verify/k01/s1/schunk_sdh/S2/hand_links/boxes"
+    assert rows[sdh] >= 3, rows
+    assert rows["/synthesize/k01/s1/schunk_sdh/S2/hand/hand_links/boxes"] >= 3  # approach ... closed
+
+
+def test_boxes_drawn_in_the_world_match_the_links_aabbs():
+    """shapes_in_world (what the recordings draw) against PyBullet's own AABBs."""
+    from geocage import viewer
+
+    spec = load_hand("schunk_sdh")
+    with physics.simulation() as client:
+        body, indices = load_hand_body(client, spec, 0.155, position=np.array([0.0, 0.1, 0.2]),
+                                       orientation=Rotation.from_rotvec([0.2, 0.1, -0.4]).as_quat(), fixed_base=True)
+        sampler = HandSampler(client, body, every=1)
+        sampler.sample(0)
+        timeline = sampler.timeline()
+        world = viewer.shapes_in_world(timeline["shapes"], timeline["link_names"], timeline["link_position"],
+                                       timeline["link_quaternion"])
+        boxes = [s for s in timeline["shapes"] if s["type"] == "box"]
+        for shape, centre in zip(boxes, world["box"]["centers"][0]):
+            link = timeline["link_names"].index(shape["link"]) - 1
+            low, high = (np.asarray(v) for v in p.getAABB(body, link, physicsClientId=client))
+            assert np.allclose(centre, 0.5 * (low + high), atol=2e-3)
 
 
 def test_each_mesh_is_logged_once_and_the_layout_is_there(cup_run):
