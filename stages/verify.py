@@ -68,8 +68,12 @@ def run(ctx) -> dict:
         ctx.rec.log(f"{base}/hand/net", rr.Points3D(local.astype(np.float32), radii=(radii * mpu).astype(np.float32),
                                                     colors=[(60, 90, 220)]), static=True)
     ctx.rec.log(base, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)  # metres, gravity along -z
-    viewer.send_scalars(ctx.rec, f"{base}/plots/contact", steps[1:], timeline["contact"][1:].astype(float))
-    viewer.send_scalars(ctx.rec, f"{base}/plots/distance", steps[1:], timeline["distance"][1:])
+    contact = timeline["contact"].astype(float)  # a step plot: only the steps where it changes (and the last)
+    changes = np.flatnonzero(np.r_[True, contact[1:] != contact[:-1]] | (steps == steps[-1]))
+    ctx.rec.log(f"{base}/plots/contact", rr.SeriesLines(interpolation_mode="StepAfter"), static=True)
+    viewer.send_scalars(ctx.rec, f"{base}/plots/contact", steps[changes], contact[changes])
+    sampled = np.unique(np.r_[steps[10::10], steps[-1]])  # as the hand's links: every 10th state and the last
+    viewer.send_scalars(ctx.rec, f"{base}/plots/distance", sampled, timeline["distance"][sampled])
     samples = timeline.get("hand_samples")
     if samples is not None and grasp["hand"] != "net":
         viewer.log_hand(ctx.rec, base, samples["shapes"], samples["link_names"], samples["steps"],
