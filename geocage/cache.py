@@ -75,21 +75,19 @@ _SOURCE_HASHES: dict[str, str] = {}
 _SOURCE_FILES: dict[str, dict[str, str]] = {}
 
 
+def _stage_files(stage: str) -> list[Path]:
+    """The stage's module and the shared modules it declares (``SOURCES``)."""
+    module = importlib.import_module(f"stages.{stage}")
+    return [Path(module.__file__)] + [PROJECT_ROOT / rel for rel in getattr(module, "SOURCES", ())]
+
+
 def stage_sources(stage: str) -> dict[str, str]:
     """SHA-256 of each source file the stage's key depends on: its module and the shared
     modules it declares (``SOURCES``), by path relative to the project."""
     if stage not in _SOURCE_FILES:
-        module = importlib.import_module(f"stages.{stage}")
-        files = [Path(module.__file__)] + [PROJECT_ROOT / rel for rel in getattr(module, "SOURCES", ())]
         _SOURCE_FILES[stage] = {path.relative_to(PROJECT_ROOT).as_posix(): sha256_bytes(path.read_bytes())
-                                for path in files}
+                                for path in _stage_files(stage)}
     return dict(_SOURCE_FILES[stage])
-
-
-def stage_libraries(stage: str) -> dict[str, str]:
-    """Exact installed versions of the libraries the stage declares (``LIBRARIES``)."""
-    module = importlib.import_module(f"stages.{stage}")
-    return {lib: library_version(lib) for lib in getattr(module, "LIBRARIES", ())}
 
 
 def stage_fingerprint(stage: str) -> dict:
@@ -97,13 +95,25 @@ def stage_fingerprint(stage: str) -> dict:
     patch release of open3d changes remesh's key as surely as an edit of its code."""
     if stage not in _SOURCE_HASHES:
         module = importlib.import_module(f"stages.{stage}")
-        files = [Path(module.__file__)] + [PROJECT_ROOT / rel for rel in getattr(module, "SOURCES", ())]
         digest = hashlib.sha256()
-        for path in files:
+        for path in _stage_files(stage):
             digest.update(path.relative_to(PROJECT_ROOT).as_posix().encode())
             digest.update(path.read_bytes())
-        _SOURCE_HASHES[stage] = canonical_json({"source": digest.hexdigest(), "libraries": stage_libraries(stage)})
+        libraries = {lib: library_version(lib) for lib in getattr(module, "LIBRARIES", ())}
+        _SOURCE_HASHES[stage] = canonical_json({"source": digest.hexdigest(), "libraries": libraries})
     return json.loads(_SOURCE_HASHES[stage])
+
+
+def stage_libraries(stage: str) -> dict[str, str]:
+    """Exact installed versions of the libraries the stage declares (``LIBRARIES``), as
+    its key holds them (looked up once per process: a lookup costs milliseconds)."""
+    return stage_fingerprint(stage)["libraries"]
+
+
+def stage_identity(stage: str) -> dict:
+    """``{"sources": {file: sha256}, "libraries": {lib: version}}``: what a worker must
+    share with the pipeline to compute the stage's tasks (geocage.cluster.differences)."""
+    return {"sources": stage_sources(stage), "libraries": stage_libraries(stage)}
 
 
 @dataclass
@@ -140,8 +150,7 @@ class Task:
             "stage": self.stage, "key": self.key, "label": self.label, "params": self.params,
             "inputs": {name: {"stage": t.stage, "key": t.key, "name": t.name} for name, t in self.inputs.items()},
             "context": self.context, "root": str(root),
-            # a worker whose code or libraries differ refuses the task (geocage.cluster.differences)
-            "fingerprint": {"sources": stage_sources(self.stage), "libraries": stage_libraries(self.stage)},
+            "fingerprint": stage_identity(self.stage),  # a worker with other code or libraries refuses it
         }
 
 

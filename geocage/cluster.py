@@ -17,7 +17,7 @@ import socket
 import uuid
 from pathlib import Path
 
-from .cache import stage_libraries, stage_sources
+from .cache import stage_identity
 
 MARKER = ".geocage-store"
 
@@ -34,7 +34,7 @@ def write_marker(root: Path) -> str:
 
 def fingerprints(stages: set[str]) -> dict[str, dict]:
     """``{stage: {"sources": {file: sha256}, "libraries": {lib: version}}}``."""
-    return {stage: {"sources": stage_sources(stage), "libraries": stage_libraries(stage)} for stage in sorted(stages)}
+    return {stage: stage_identity(stage) for stage in sorted(stages)}
 
 
 def differences(expected: dict[str, dict]) -> list[str]:
@@ -42,7 +42,7 @@ def differences(expected: dict[str, dict]) -> list[str]:
     :func:`fingerprints` on the client): one line per file or library."""
     problems = []
     for stage, want in sorted(expected.items()):
-        have = {"sources": stage_sources(stage), "libraries": stage_libraries(stage)}
+        have = stage_identity(stage)
         for path in sorted(set(want["sources"]) | set(have["sources"])):
             if want["sources"].get(path) != have["sources"].get(path):
                 problems.append(f"{path} differs from the client's")
