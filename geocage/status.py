@@ -36,30 +36,25 @@ class Plan:
 
 
 def plan_states(tasks: list[Task], store: Store, force_stages: set[str] | None) -> tuple[Plan, list]:
-    """The state of every task of ``tasks`` (graph order). A task is blocked when an input
-    outside the selection (``--only``) is not cached, or an input is blocked; returns
+    """The state of every task of ``tasks`` (graph order), as :func:`geocage.workflow.run_graph`
+    would find it: what :func:`~geocage.workflow.plan` says needs computing, blocked when an
+    input outside the selection (``--only``) is not cached or an input is blocked. Returns
     the plan and the damaged artefacts met, as ``(task name, problem)``."""
-    state: dict[str, str] = {}
+    from .workflow import RunReport, plan, uncached_inputs
+
+    report = RunReport()
+    todo = plan(tasks, store, force_stages, report)
+    todo_keys = {t.key for t in todo}
+    state = {t.key: "cached" for t in tasks if t.key not in todo_keys}
     missing: dict[str, list[str]] = {}
-    damaged = []
     selected = {t.key for t in tasks}
-    for task in tasks:
-        forced = force_stages is not None and (not force_stages or task.stage in force_stages)
-        problem = store.check(task.stage, task.key)
-        if problem not in (None, "missing"):
-            damaged.append((task.name, problem))
-        if not forced and problem is None:
-            state[task.key] = "cached"
-            continue
-        lacking = [d.name for d in task.inputs.values()
-                   if (d.key not in selected and store.check(d.stage, d.key) is not None)
-                   or state.get(d.key) == "blocked"]
+    for task in todo:  # graph order: an input's state is known before its reader's
+        lacking = uncached_inputs(task, selected, store) + [d.name for d in task.inputs.values()
+                                                            if state.get(d.key) == "blocked"]
+        state[task.key] = "blocked" if lacking else "compute"
         if lacking:
-            state[task.key] = "blocked"
             missing[task.key] = lacking
-        else:
-            state[task.key] = "compute"
-    return Plan(state, missing), damaged
+    return Plan(state, missing), report.damaged
 
 
 class Explainer:
