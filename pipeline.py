@@ -45,10 +45,10 @@ def _add_selection_args(parser: argparse.ArgumentParser) -> None:
                              "'|' between alternatives), and what they need: --where hand=schunk_sdh,scale=4|8")
 
 
-def _selected(args, params, base):
-    """The tasks that ``--until/--only/--where`` select; ValueError for a bad --where."""
+def _selected(args, graph):
+    """The tasks of ``graph`` that ``--until/--only/--where`` select; ValueError for a bad --where."""
     where = parse_where(args.where) if args.where else None
-    return select(build_graph(params, base), until=args.until, only=args.only, where=where)
+    return select(graph, until=args.until, only=args.only, where=where)
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -203,7 +203,7 @@ def status(argv: list[str]) -> int:
     args = parser.parse_args(argv)
     try:
         params, base = load_params(args.params, args.overrides)
-        tasks = _selected(args, params, base)
+        tasks = _selected(args, build_graph(params, base))
     except (ParamsError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -339,8 +339,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     store = Store(Path(args.store).resolve())  # absolute: workers elsewhere get the same path
+    graph = build_graph(params, base)
     try:
-        tasks = _selected(args, params, base)
+        tasks = _selected(args, graph)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -391,16 +392,13 @@ def main(argv: list[str] | None = None) -> int:
     # a merged recording holds every cached task of its object, not only this run's; the
     # objects are those of the run's tasks and of their inputs (aggregate reads them all)
     objects = {t.label.get("object", t.stage) for task in tasks for t in [task, *task.inputs.values()]}
-    everything = [t for t in build_graph(params, base) if t.label.get("object", t.stage) in objects]
+    everything = [t for t in graph if t.label.get("object", t.stage) in objects]
     for path in merge_object_recordings(everything, store, target / "recordings", params.experiment.name,
                                         log=lambda m: print(m, file=sys.stderr),
                                         jobs=args.jobs or os.cpu_count() or 1):
         print(f"recording: {relative(path)}")
     published = publish_reports(tasks, store, target)
-    counts = {stage: {"computed": report.computed.get(stage, 0), "cached": report.cached.get(stage, 0),
-                      "failed": sum(n.startswith(stage + "[") or n == stage for n, _ in report.failed),
-                      "blocked": sum(n.startswith(stage + "[") or n == stage for n, _ in report.blocked)}
-              for stage in STAGES if any(t.stage == stage for t in tasks)}
+    counts = {stage: report.stage_counts(stage) for stage in STAGES if any(t.stage == stage for t in tasks)}
     record = run_record(argv=argv, params=params.model_dump(mode="json"), overrides=args.overrides,
                         complete=not partial, reasons=partial, started=started, counts=counts,
                         published=[p.name for p in published])

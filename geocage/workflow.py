@@ -235,6 +235,14 @@ class RunReport:
     def ok(self) -> bool:
         return not self.failed and not self.blocked
 
+    def stage_counts(self, stage: str) -> dict[str, int]:
+        """Tasks of ``stage`` computed, cached, failed and blocked in this run."""
+        def of_stage(entries):
+            return sum(name == stage or name.startswith(stage + "[") for name, _ in entries)
+
+        return {"computed": self.computed.get(stage, 0), "cached": self.cached.get(stage, 0),
+                "failed": of_stage(self.failed), "blocked": of_stage(self.blocked)}
+
 
 LABEL_KEYS = ("object", "sample", "scale", "hand", "cage")
 
@@ -484,13 +492,12 @@ def summary_lines(tasks: list[Task], report: RunReport) -> list[str]:
     for stage in STAGES:
         if not any(t.stage == stage for t in tasks):
             continue
-        line = f"{stage}: {report.computed.get(stage, 0)} computed, {report.cached.get(stage, 0)} cached"
-        failed = sum(1 for name, _ in report.failed if name.startswith(stage + "["))
-        blocked = sum(1 for name, _ in report.blocked if name.startswith(stage + "["))
-        if failed:
-            line += f", {failed} failed"
-        if blocked:
-            line += f", {blocked} blocked"
+        counts = report.stage_counts(stage)
+        line = f"{stage}: {counts['computed']} computed, {counts['cached']} cached"
+        if counts["failed"]:
+            line += f", {counts['failed']} failed"
+        if counts["blocked"]:
+            line += f", {counts['blocked']} blocked"
         lines.append(line)
     return lines
 
