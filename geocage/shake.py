@@ -63,10 +63,11 @@ import numpy as np
 import pybullet as p
 from scipy.spatial.transform import Rotation
 
-from geocage import physics
+from geocage import physics, tracing
 from geocage.physics import ConvexBody, HandBuilder, HandContext
 
 STOP_MODES = ("decided", "end")
+RECORD_EVERY = 10  # with record=True, a hand's links are sampled at every this many steps
 
 __all__ = ["STOP_MODES", "Scene", "as_hand_builder", "build_scene", "hand_reach", "rotation_schedule", "verify_grasp"]
 
@@ -223,7 +224,7 @@ def verify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_pe
                  floor_depth: float = 2.0, settle_steps: int = 0, hand_mass_ratio: float = 10.0,
                  max_force_factor: float = 1000.0, solver_iterations: int = 50,
                  contact_breaking_threshold: float = 0.02, inset_margin: bool = True,
-                 stop: str = "decided", record: bool = False, record_every: int = 10) -> dict:
+                 stop: str = "decided", record: bool = False, record_every: int = RECORD_EVERY) -> dict:
     """Simulate the caging test for one grasp and report what happened.
 
     Parameters
@@ -471,8 +472,6 @@ class HandSampler:
         self.joints = [j for j, row in zip(self.links, info) if row[2] != p.JOINT_FIXED]
         self.link_names = ["base"] + [row[12].decode() for row in info]
         self.joint_names = [info[j][1].decode() for j in self.joints]
-        inertial = p.getDynamicsInfo(hand, -1, physicsClientId=client)[3:5]  # base COM in the base link frame
-        self.base_from_com = p.invertTransform(*inertial)
         self.link_shapes = self.shapes()  # now: the world is emptied before timeline() is read
         self.steps: list[int] = []
         self.poses: list[np.ndarray] = []
@@ -480,13 +479,7 @@ class HandSampler:
 
     def sample(self, state: int) -> None:
         client, hand = self.client, self.hand
-        com_position, com_orientation = p.getBasePositionAndOrientation(hand, physicsClientId=client)
-        base = p.multiplyTransforms(com_position, com_orientation, *self.base_from_com)
-        poses = [(*base[0], *base[1])]
-        if self.links:
-            for state_row in p.getLinkStates(hand, self.links, physicsClientId=client):
-                poses.append((*state_row[4], *state_row[5]))  # the URDF link frame
-        self.poses.append(np.asarray(poses, dtype=np.float64))
+        self.poses.append(tracing.link_frames(client, hand))
         self.angles.append([row[0] for row in p.getJointStates(hand, self.joints, physicsClientId=client)]
                            if self.joints else [])
         self.steps.append(state)

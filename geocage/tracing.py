@@ -5,7 +5,8 @@ autoclose of :mod:`geocage.closing` put the hand in.
 collects, each time closing moves the hand's base or sets its joints, the world pose of
 every link frame (forward kinematics of the state just set; read-only, the closing's
 own queries see the same world). ``trace.states(limit)`` thins them to at most
-``limit`` states, always keeping the first and last of each phase.
+``limit`` states, always keeping the first and last of each phase. :func:`link_frames`
+(the pose of every link frame) is what :class:`geocage.shake.HandSampler` samples too.
 """
 
 from __future__ import annotations
@@ -19,26 +20,32 @@ import pybullet as p
 _ACTIVE: list["Trace"] = []  # the traces being collected (closing calls notify / phase)
 
 
+def link_frames(client: int, body: int, *, forward_kinematics: bool = False) -> np.ndarray:
+    """World pose (position, xyzw) of every URDF link frame of ``body``, the base first,
+    (L, 7). The base's pose comes from its inertial frame (what PyBullet reports) and
+    the inertial frame's offset in the link. ``forward_kinematics``: recompute the links
+    from joints just reset (not needed right after a simulation step)."""
+    inertial = p.getDynamicsInfo(body, -1, physicsClientId=client)[3:5]  # base COM in the base link frame
+    com_position, com_orientation = p.getBasePositionAndOrientation(body, physicsClientId=client)
+    base = p.multiplyTransforms(com_position, com_orientation, *p.invertTransform(*inertial))
+    rows = [(*base[0], *base[1])]
+    links = list(range(p.getNumJoints(body, physicsClientId=client)))
+    if links:
+        for state in p.getLinkStates(body, links, computeForwardKinematics=forward_kinematics,
+                                     physicsClientId=client):
+            rows.append((*state[4], *state[5]))
+    return np.asarray(rows, dtype=np.float64)
+
+
 @dataclass
 class Trace:
     phases: list[str] = field(default_factory=list)  # per state: "approach" or "autoclose"
     poses: list[np.ndarray] = field(default_factory=list)  # per state: (L, 7) link frames, base first
     phase: str = "placement"
-    _base_from_com: dict = field(default_factory=dict)
 
     def record(self, client: int, body: int) -> None:
-        if body not in self._base_from_com:
-            inertial = p.getDynamicsInfo(body, -1, physicsClientId=client)[3:5]
-            self._base_from_com[body] = p.invertTransform(*inertial)
-        com_position, com_orientation = p.getBasePositionAndOrientation(body, physicsClientId=client)
-        base = p.multiplyTransforms(com_position, com_orientation, *self._base_from_com[body])
-        rows = [(*base[0], *base[1])]
-        links = list(range(p.getNumJoints(body, physicsClientId=client)))
-        if links:
-            for state in p.getLinkStates(body, links, computeForwardKinematics=True, physicsClientId=client):
-                rows.append((*state[4], *state[5]))
         self.phases.append(self.phase)
-        self.poses.append(np.asarray(rows, dtype=np.float64))
+        self.poses.append(link_frames(client, body, forward_kinematics=True))
 
     def states(self, limit: int = 60) -> tuple[list[str], np.ndarray]:
         """(phases, poses (S, L, 7)) of at most ``limit`` states, evenly spaced within each

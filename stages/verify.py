@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from geocage.shake import rotation_schedule, verify_grasp  # noqa: F401  (re-exported for callers)
+from geocage.shake import RECORD_EVERY, rotation_schedule, verify_grasp  # noqa: F401  (re-exported for callers)
 
 # --------------------------------------------------------------------------- runner
 SOURCES = ("geocage/shake.py", "geocage/physics.py", "geocage/recording.py", "geocage/viewer.py", "geocage/tracing.py", "geocage/parts.py", "geocage/hands.py",
@@ -72,10 +72,11 @@ def run(ctx) -> dict:
     changes = np.flatnonzero(np.r_[True, contact[1:] != contact[:-1]] | (steps == steps[-1]))
     ctx.rec.log(f"{base}/plots/contact", rr.SeriesLines(interpolation_mode="StepAfter"), static=True)
     viewer.send_scalars(ctx.rec, f"{base}/plots/contact", steps[changes], contact[changes])
-    sampled = np.unique(np.r_[steps[10::10], steps[-1]])  # as the hand's links: every 10th state and the last
+    every = RECORD_EVERY  # as the hand's links: every RECORD_EVERY-th state and the last
+    sampled = np.unique(np.r_[steps[every::every], steps[-1]])
     viewer.send_scalars(ctx.rec, f"{base}/plots/distance", sampled, timeline["distance"][sampled])
-    samples = timeline.get("hand_samples")
-    if samples is not None and grasp["hand"] != "net":
+    samples = timeline["hand_samples"]  # None for a net
+    if samples is not None:
         viewer.log_hand(ctx.rec, base, samples["shapes"], samples["link_names"], samples["steps"],
                         samples["link_position"], samples["link_quaternion"])
         if samples["joint_names"]:
