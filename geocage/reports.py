@@ -248,6 +248,7 @@ def _pyplot():
 
 HAND_COLOURS = {"net": "#4d4d4d", "hexapus": "#1b9e77", "two_finger": "#1b9e77", "schunk_sdh": "#d95f02",
                 "anthropomorphic": "#7570b3"}
+PAPER_LABEL = "paper (hollow marker beside ours)"
 HAND_MARKERS = {"net": "o", "hexapus": "s", "two_finger": "s", "schunk_sdh": "D", "anthropomorphic": "^"}
 
 
@@ -284,11 +285,11 @@ def plot_success_by_scale(table: pd.DataFrame, path, paper: pd.DataFrame | None 
                 handles.setdefault(f"{title(column)} (n = {n} per point)", line)
                 if f"{column}_paper" in part:
                     ref = 100 * part[f"{column}_paper"].to_numpy(float)
-                    hollow = ax.scatter(x + offset + width * 0.18, ref, marker=HAND_MARKERS.get(hand, "o"), s=22,
-                                        facecolors="none", edgecolors=HAND_COLOURS.get(hand, "black"), lw=0.9)
-                    handles.setdefault("paper (hollow marker beside ours)",
-                                       ax.scatter([], [], marker="o", s=22, facecolors="none", edgecolors="black"))
-                    del hollow
+                    ax.scatter(x + offset + width * 0.18, ref, marker=HAND_MARKERS.get(hand, "o"), s=22,
+                               facecolors="none", edgecolors=HAND_COLOURS.get(hand, "black"), lw=0.9)
+                    if PAPER_LABEL not in handles:  # one legend entry for every hollow marker
+                        handles[PAPER_LABEL] = ax.scatter([], [], marker="o", s=22, facecolors="none",
+                                                          edgecolors="black")
             ax.set_xticks(x, scales)
             ax.set_xlim(-0.6, len(scales) - 0.4)
             ax.set_ylim(-5, 105)
@@ -298,8 +299,7 @@ def plot_success_by_scale(table: pd.DataFrame, path, paper: pd.DataFrame | None 
                 ax.set_xlabel("scale")
             if col == 0:
                 ax.set_ylabel("success rate, %")
-    fig.legend(list(handles.values()), list(handles.keys()), loc="lower center", ncol=3, fontsize=7.5,
-               frameon=False)
+    fig.legend(list(handles.values()), list(handles), loc="lower center", ncol=3, fontsize=7.5, frameon=False)
     fig.suptitle("Success by scale: ours with 95 % Wilson intervals, the paper's hollow", fontsize=10)
     fig.tight_layout(rect=(0, 0.08, 1, 0.96))
     fig.savefig(path, dpi=110, metadata={"Software": None})
