@@ -91,8 +91,9 @@ def before_closing(grasp: dict) -> dict:
     return {name: grasp["preshape"][name] - grasp.get("opened", {}).get(name, 0.0) for name in grasp["joint_names"]}
 
 
-def picture(parts, grasp: dict, angles: dict, metres_per_unit: float, yaw: float, pitch: float) -> np.ndarray:
-    spec = load_hand(grasp["hand"])
+def picture(parts, grasp: dict, angles: dict, metres_per_unit: float, yaw: float, pitch: float,
+            spec=None) -> np.ndarray:
+    spec = load_hand(grasp["hand"]) if spec is None else spec
     with physics.simulation(gravity=0.0) as client:
         add_visual_mesh(client, parts, metres_per_unit, OBJECT_COLOUR)
         body, indices = load_hand_body(client, spec, grasp["finger_length"],
@@ -125,26 +126,31 @@ def render_grasp_folder(folder: Path, out: Path, title: str = "") -> None:
     """Before and after closing of a pipeline grasp (a synthesize artefact folder)."""
     import json
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from geocage.parts import load_parts
 
     meta = json.loads((folder / "meta.json").read_text())
     grasp = json.loads((folder / "grasp.json").read_text())
     store = folder.parent.parent
     parts = load_parts(store / "decompose" / meta["inputs"]["parts"] / "parts.npz")
+    label = meta["label"]
+    render_grasp(parts, grasp, out, title or f"{label['hand']} {label['cage']} on {label['object']}, "
+                 f"sample {label['sample']}, scale {label['scale']:g}")
+
+
+def render_grasp(parts, grasp: dict, out: Path, title: str, spec=None) -> None:
+    """Before and after closing of a grasp (what synthesize_hand_grasp returned) as one PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     closed = dict(zip(grasp["joint_names"], grasp["joint_angles"]))
     figure, axes = plt.subplots(1, 2, figsize=(10.4, 4.3))
     for ax, (label, angles) in zip(axes, (("after the approach", before_closing(grasp)), ("closed", closed))):
-        ax.imshow(picture(parts, grasp, angles, grasp["metres_per_unit"], 35.0, -20.0))
+        ax.imshow(picture(parts, grasp, angles, grasp["metres_per_unit"], 35.0, -20.0, spec=spec))
         ax.set_title(label, fontsize=9)
         ax.axis("off")
-    label = meta["label"]
-    figure.suptitle(title or f"{label['hand']} {label['cage']} on {label['object']}, sample {label['sample']}, "
-                    f"scale {label['scale']:g}", fontsize=10)
+    figure.suptitle(title, fontsize=10)
     figure.tight_layout()
     figure.savefig(out, dpi=100, metadata={"Software": None})
     plt.close(figure)
