@@ -112,7 +112,7 @@ verify:                   # PyBullet, DIRECT mode
   floor_depth: 2.0        # the floor, this far below the hand, m
   settle_steps: 0
   hand_mass_ratio: 10.0   # net mass / object mass
-  finger_motors: spec     # spec: a hand's own mass and joint torques (data/hands) | legacy: 10x object mass, huge torques
+  finger_motors: rigid    # rigid: joints hold the closed configuration (torque 10 x (hand + object) weight x F_l), as a cage assumes | spec: the hand files' torques (SDH datasheet)
   max_force_factor: 1000.0
   solver_iterations: 50
   contact_breaking_threshold: 0.02  # object units

@@ -56,8 +56,8 @@ from geocage.physics import HandBody, HandBuilder, HandContext
 
 PLACEMENTS = ("ball", "point")
 ROLL_ANGLES_DEG = (0.0, 30.0, -30.0, 60.0, -60.0, 90.0)
-GRAVITY = 9.81  # m/s^2, for the legacy motor torque scale only
-FINGER_MOTORS = ("spec", "legacy")
+GRAVITY = 9.81  # m/s^2, for the rigid motors' torque scale only
+FINGER_MOTORS = ("rigid", "spec")
 
 __all__ = ["load_hand_body", "set_joint_angles", "move_base", "link_distances", "finger_gaps",
            "palm_orientation", "place_on_ball", "synthesize_hand_grasp", "articulated_hand_builder"]
@@ -351,7 +351,7 @@ def _finger_status(client: int, hand: int, obj: int, spec: HandSpec, indices: di
 # ------------------------------------------------------------------ verification
 
 
-def articulated_hand_builder(grasp: dict, finger_length: float | None = None, *, motors: str = "spec",
+def articulated_hand_builder(grasp: dict, finger_length: float | None = None, *, motors: str = "rigid",
                              mass_ratio: float = 10.0, torque_factor: float = 10.0,
                              position_gain: float = 0.3, velocity_gain: float = 1.0,
                              spec: HandSpec | None = None) -> HandBuilder:
@@ -370,13 +370,17 @@ def articulated_hand_builder(grasp: dict, finger_length: float | None = None, *,
         What :func:`synthesize_hand_grasp` returned.
     finger_length : float, optional
         F_l, metres; default (and must equal) the grasp's.
-    motors : {"spec", "legacy"}
-        ``spec``: the hand has its own mass (``mass_kg``) and each motor its own torque
-        limit (``joint_torque_nm`` of the hand file: datasheet values for the SDH).
-        ``legacy`` (this project before): hand mass ``mass_ratio`` x the object's and every
-        motor ``torque_factor x (hand + object mass) x g x F_l``.
-    mass_ratio, torque_factor : float
-        ``legacy`` only.
+    motors : {"rigid", "spec"}
+        ``rigid`` (the default): every motor's torque limit is ``torque_factor x (hand +
+        object mass) x g x F_l``, so the joints hold the closed configuration, which is what
+        a cage is defined for (the paper's hands; this mode was called ``legacy``).
+        ``spec``: each motor's limit is the hand file's ``joint_torque_nm`` (datasheet values
+        for the SDH, which give way under the heavier Table I objects).
+        In both the links weigh ``mass_ratio`` x the object in all.
+    mass_ratio : float
+        Hand mass / object mass.
+    torque_factor : float
+        ``rigid`` only.
     position_gain, velocity_gain : float
         PyBullet's position-control gains.
     spec : HandSpec, optional

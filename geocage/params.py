@@ -202,11 +202,12 @@ class VerifyParams(_Section):
     distance_threshold: float = Field(0.015, ge=0, description="pass: object within this distance of the hand, m")
     floor_depth: float = Field(2.0, gt=0, description="floor this far below the hand's reference point, m")
     settle_steps: int = Field(0, ge=0, description="steps with the hand still before the motions")
-    hand_mass_ratio: float = Field(10.0, gt=0, description="net mass (and, finger_motors: legacy, an articulated "
-                                   "hand's) as a multiple of the object's")
-    finger_motors: Literal["spec", "legacy"] = Field(
-        "spec", description="spec: an articulated hand's own mass and joint torques (data/hands); legacy: mass "
-        "hand_mass_ratio x object, torque 10 x (hand + object) weight x F_l (this project before)")
+    hand_mass_ratio: float = Field(10.0, gt=0, description="net and articulated hand mass as a multiple of the "
+                                   "object's")
+    finger_motors: Literal["rigid", "spec"] = Field(
+        "rigid", description="rigid: every joint holds its closed angle with a torque limit of 10 x (hand + object) "
+        "weight x F_l, the closed configuration a cage is defined for (as the paper's hands; 'legacy' before); "
+        "spec: each joint's torque limit from its hand file (the SDH's datasheet 2.1 / 1.4 N m)")
     max_force_factor: float = Field(1000.0, gt=0, description="force limit of the constraint that holds the hand's "
                                     "base, / weight of hand + object (every hand)")
     solver_iterations: int = Field(50, ge=1, description="PyBullet solver iterations per step")

@@ -428,6 +428,15 @@ def reference_winding(vertices, faces, ball, centre, axis, p):
     return endpoints, min(abs(sweep), TWO_PI), closed, path
 
 
+def same_loop(a, b) -> bool:
+    """Two closed vertex paths (first vertex repeated last) are the same cycle, same direction."""
+    a, b = list(a)[:-1], list(b)[:-1]
+    if len(a) != len(b) or b[0] not in a:
+        return False
+    start = a.index(b[0])
+    return a[start:] + a[:start] == b
+
+
 @pytest.mark.parametrize("mesh, radius", [(lambda: ellipsoid(2), 0.25), (lambda: ellipsoid(2), 0.6),
                                           (lambda: ellipsoid(2), 1.4), (bumpy_sphere, 10.0),
                                           (lambda: torus(24, 12), 0.5), (lambda: torus(24, 12), 1.2)],
@@ -453,7 +462,10 @@ def test_winding_matches_the_reference(mesh, radius, monkeypatch):
         assert result.path_closed(p) == closed, p
         assert abs(result.winding[p] - endpoints) < 1e-9, p
         assert abs(result.winding_swept[p] - swept) < 1e-9, p
-        assert np.array_equal(result.path(p), path), p
+        if closed:  # the same loop; where it starts is the seed face, which ties on this symmetric torus
+            assert same_loop(result.path(p), path), p
+        else:
+            assert np.array_equal(result.path(p), path), p
         n_closed += closed
     if radius == 10.0:
         assert sum(stalls) > 0  # the descent stalls on a whole-mesh ball: the fallback is covered

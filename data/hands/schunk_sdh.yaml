@@ -22,10 +22,12 @@ sources:
 cages: [S2, S1]
 mass_kg: 1.95             # SDH datasheet: 1.95 kg
 joint_torque_nm: {knuckle: 2.1, proximal: 2.1, distal: 1.4}
-# The SDH's fingers stand 155 mm out of the palm: pushing the palm (and its 16.5 mm knuckles) onto a
-# scale-1 object opens them flat and they close poorly (measured on 2 samples of every Table I row:
-# S2 4 % with the palm approach, 25 % stopping when any link reaches the clearance), so it stops there.
-approach: any_link   # SDH datasheet: 2.1 N m proximal, 1.4 N m distal (knuckle: taken as the proximal's)
+# Approach: the paper's (synthesize.hand.approach, the palm to its clearance, blocking fingers opened).
+# Until Dec 2026 this file stopped the SDH as soon as any link reached the clearance: with the datasheet
+# torques above holding the joints, the palm approach wrapped the dumbbells' end ball at scale 4 and the
+# motors gave way under the 2.4 kg object. Passes out of 120 per cage (benchmarks/diagnose_hands.py):
+#   datasheet torques (finger_motors: spec): S1 20 any link, 20 palm; S2 26 any link, 13 palm
+#   joints that hold (finger_motors: rigid): S1 30 any link, 50 palm; S2 26 any link, 28 palm
 palm:
   shape: cylinder
   radius: 0.3225806        # 50 mm
