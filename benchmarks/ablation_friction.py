@@ -34,17 +34,32 @@ FRICTIONS = (1.0, 0.3, 0.0)
 
 
 def verify_results(params: Path, store: Store, friction: float) -> pd.DataFrame:
-    loaded, base = load_params(params, [f"verify.friction={friction}"])
+    return verify_table(params, store, [f"verify.friction={friction}"]).assign(friction=friction)
+
+
+def verify_table(params: Path, store: Store, overrides: list[str]) -> pd.DataFrame:
+    """Every verify task's label, passed and fell under the params with ``overrides`` (``-P``
+    strings), read from the store (the tasks must have run)."""
+    loaded, base = load_params(params, overrides)
     rows = []
     for task in build_graph(loaded, base):
         if task.stage != "verify":
             continue
         if store.check(task.stage, task.key) is not None:
-            raise SystemExit(f"verify{task.label} at friction {friction} is not computed: run the pipeline first")
+            raise SystemExit(f"verify{task.label} with {' '.join(overrides) or 'the params'} is not computed: "
+                             "run the pipeline first")
         result = json.loads((store.path(task.stage, task.key) / "result.json").read_text())
-        rows.append({**task.label, "friction": friction, "passed": bool(result["passed"]),
-                     "fell": bool(result["fell"])})
+        rows.append({**task.label, "passed": bool(result["passed"]), "fell": bool(result["fell"])})
     return pd.DataFrame(rows)
+
+
+def rerun_verify(params: str, store: str, jobs: int, overrides: list[str], scratch: Path) -> None:
+    """Run the pipeline up to verify with ``overrides``, publishing to a scratch folder."""
+    command = [sys.executable, str(ROOT / "pipeline.py"), "--params", params, "--store", store,
+               "--reports", str(scratch), "--jobs", str(jobs), "--no-progress", "--until", "verify",
+               *[f"-P{item}" for item in overrides]]
+    print("$", " ".join(command[1:]), flush=True)
+    subprocess.run(command, check=True, cwd=ROOT)
 
 
 def main() -> None:
@@ -56,11 +71,8 @@ def main() -> None:
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="geocage_friction_") as scratch:
         for friction in FRICTIONS[1:]:
-            command = [sys.executable, str(ROOT / "pipeline.py"), "--params", args.params, "--store", args.store,
-                       "--reports", str(Path(scratch) / f"f{friction}"), "--jobs", str(args.jobs), "--no-progress",
-                       "--until", "verify", f"-Pverify.friction={friction}"]
-            print("$", " ".join(command[1:]), flush=True)
-            subprocess.run(command, check=True, cwd=ROOT)
+            rerun_verify(args.params, args.store, args.jobs, [f"verify.friction={friction}"],
+                         Path(scratch) / f"f{friction}")
     store = Store(args.store)
     table = pd.concat([verify_results(Path(args.params), store, f) for f in FRICTIONS], ignore_index=True)
     out = Path(args.reports) / "friction_ablation"
