@@ -431,3 +431,21 @@ def test_a_hand_on_the_wrong_side_fails():
         assert not result["passed"] and result["decided_by"] in ("floor", "reach"), result
     result = verify_grasp(parts, articulated_hand_builder(wrong), METRES_PER_UNIT, 0, stop="end")
     assert not result["passed"] and result["fell"], result
+
+
+def test_the_sdh_wraps_an_end_ball_that_its_datasheet_motors_cannot_carry():
+    """The SDH on the dumbbells' end ball at scale 4 (about 2.4 kg), palm approach: it wraps
+    past the ball's equator; joints that hold their closed angles (``rigid``, Table I) keep
+    the object, the SDH datasheet's 2.1 / 1.4 N m (``spec``) give way under its weight."""
+    parts = dumbbell()
+    metres_per_unit = 4 * METRES_PER_UNIT
+    grasp = synthesize_hand_grasp(parts, "schunk_sdh", np.array([1.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]),
+                                  np.array([0.0, 0.0, 1.0]), "S2", metres_per_unit,
+                                  line_centre=np.array([0.7 / 1.05, 0.0, 0.0]), finger_collisions=True)
+    assert grasp["approach_reached"] and grasp["all_fingers_closed"]
+    angles = dict(zip(grasp["joint_names"], grasp["joint_angles"]))
+    assert all(angles[f"{finger}_distal"] > np.radians(45) for finger in ("finger1", "finger2", "thumb"))
+    for seed in (0, 1):
+        held = verify_grasp(parts, articulated_hand_builder(grasp, motors="rigid"), metres_per_unit, seed)
+        dropped = verify_grasp(parts, articulated_hand_builder(grasp, motors="spec"), metres_per_unit, seed)
+        assert held["passed"] and not dropped["passed"], (seed, held, dropped)
