@@ -13,22 +13,14 @@ friction grasp). Run the default experiment first (``python pipeline.py``).
 
 from __future__ import annotations
 
-import argparse
-import json
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
 import pandas as pd
+from ablation import ablation_parser, run_pipeline, verify_table
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from geocage.cache import Store  # noqa: E402
-from geocage.params import load_params  # noqa: E402
-from geocage.workflow import build_graph  # noqa: E402
-from geocage.reports import HAND_TITLES, wilson_interval  # noqa: E402
+from geocage.cache import Store
+from geocage.reports import HAND_TITLES, wilson_interval
 
 FRICTIONS = (1.0, 0.3, 0.0)
 
@@ -37,42 +29,12 @@ def verify_results(params: Path, store: Store, friction: float) -> pd.DataFrame:
     return verify_table(params, store, [f"verify.friction={friction}"]).assign(friction=friction)
 
 
-def verify_table(params: Path, store: Store, overrides: list[str]) -> pd.DataFrame:
-    """Every verify task's label, passed and fell under the params with ``overrides`` (``-P``
-    strings), read from the store (the tasks must have run)."""
-    loaded, base = load_params(params, overrides)
-    rows = []
-    for task in build_graph(loaded, base):
-        if task.stage != "verify":
-            continue
-        if store.check(task.stage, task.key) is not None:
-            raise SystemExit(f"verify{task.label} with {' '.join(overrides) or 'the params'} is not computed: "
-                             "run the pipeline first")
-        result = json.loads((store.path(task.stage, task.key) / "result.json").read_text())
-        rows.append({**task.label, "passed": bool(result["passed"]), "fell": bool(result["fell"])})
-    return pd.DataFrame(rows)
-
-
-def rerun_verify(params: str, store: str, jobs: int, overrides: list[str], scratch: Path) -> None:
-    """Run the pipeline up to verify with ``overrides``, publishing to a scratch folder."""
-    command = [sys.executable, str(ROOT / "pipeline.py"), "--params", params, "--store", store,
-               "--reports", str(scratch), "--jobs", str(jobs), "--no-progress", "--until", "verify",
-               *[f"-P{item}" for item in overrides]]
-    print("$", " ".join(command[1:]), flush=True)
-    subprocess.run(command, check=True, cwd=ROOT)
-
-
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--params", default=str(ROOT / "params.yaml"))
-    parser.add_argument("--store", default=str(ROOT / "data" / "derived"))
-    parser.add_argument("--reports", default=str(ROOT / "reports"))
-    parser.add_argument("--jobs", type=int, default=2)
-    args = parser.parse_args()
+    args = ablation_parser(__doc__).parse_args()
     with tempfile.TemporaryDirectory(prefix="geocage_friction_") as scratch:
         for friction in FRICTIONS[1:]:
-            rerun_verify(args.params, args.store, args.jobs, [f"verify.friction={friction}"],
-                         Path(scratch) / f"f{friction}")
+            run_pipeline(args.params, args.store, Path(scratch) / f"f{friction}", args.jobs,
+                         f"verify.friction={friction}", until="verify")
     store = Store(args.store)
     table = pd.concat([verify_results(Path(args.params), store, f) for f in FRICTIONS], ignore_index=True)
     out = Path(args.reports) / "friction_ablation"

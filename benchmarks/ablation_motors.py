@@ -15,33 +15,22 @@ and 2.4-48 kg at scales 3-8). Run the default experiment first (``python pipelin
 
 from __future__ import annotations
 
-import argparse
-import sys
 import tempfile
 from pathlib import Path
 
 import pandas as pd
+from ablation import ablation_parser, run_pipeline, verify_table
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "benchmarks"))
-
-from ablation_friction import rerun_verify, verify_table  # noqa: E402
-from geocage.cache import Store  # noqa: E402
-from geocage.reports import HAND_TITLES, wilson_interval  # noqa: E402
+from geocage.cache import Store
+from geocage.reports import HAND_TITLES, wilson_interval
 
 MODES = ("rigid", "spec")
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--params", default=str(ROOT / "params.yaml"))
-    parser.add_argument("--store", default=str(ROOT / "data" / "derived"))
-    parser.add_argument("--reports", default=str(ROOT / "reports"))
-    parser.add_argument("--jobs", type=int, default=2)
-    args = parser.parse_args()
+    args = ablation_parser(__doc__).parse_args()
     with tempfile.TemporaryDirectory(prefix="geocage_motors_") as scratch:
-        rerun_verify(args.params, args.store, args.jobs, ["verify.finger_motors=spec"], Path(scratch))
+        run_pipeline(args.params, args.store, scratch, args.jobs, "verify.finger_motors=spec", until="verify")
     store = Store(args.store)
     table = pd.concat([verify_table(Path(args.params), store, [f"verify.finger_motors={mode}"]).assign(motors=mode)
                        for mode in MODES], ignore_index=True)

@@ -18,8 +18,6 @@ the noisy mesh, in units of R_b).
 
 from __future__ import annotations
 
-import argparse
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -30,6 +28,7 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from ablation import ablation_parser, run_pipeline  # noqa: E402
 from geocage.cache import Store  # noqa: E402
 from geocage.meshio import read_ply  # noqa: E402
 from geocage.params import load_params  # noqa: E402
@@ -37,16 +36,6 @@ from geocage.workflow import build_graph  # noqa: E402
 from geocage.reports import HAND_TITLES, wilson_interval  # noqa: E402
 
 RANKINGS = ("paper", "holdable")
-
-
-def run_pipeline(params: Path, store: Path, reports: Path, jobs: int, *overrides: str, until: str | None = None):
-    command = [sys.executable, str(ROOT / "pipeline.py"), "--params", str(params), "--store", str(store),
-               "--reports", str(reports), "--jobs", str(jobs), "--no-progress"]
-    command += [f"-P{o}" for o in overrides]
-    if until:
-        command += ["--until", until]
-    print("$", " ".join(command[1:]), flush=True)
-    subprocess.run(command, check=True, cwd=ROOT)
 
 
 def scores_table(params_path: Path, store: Path, *overrides: str) -> pd.DataFrame:
@@ -191,12 +180,7 @@ def plot(merged: pd.DataFrame, path: Path) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--params", default=str(ROOT / "params.yaml"))
-    parser.add_argument("--store", default=str(ROOT / "data" / "derived"))
-    parser.add_argument("--reports", default=str(ROOT / "reports"))
-    parser.add_argument("--jobs", type=int, default=2)
-    args = parser.parse_args()
+    args = ablation_parser(__doc__).parse_args()
     params, store, reports = Path(args.params), Path(args.store), Path(args.reports)
     results = {}
     with tempfile.TemporaryDirectory(prefix="geocage_ablation_") as scratch:
