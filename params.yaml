@@ -89,6 +89,7 @@ synthesize:               # the net of points; lengths in mean edge lengths of t
     placement: ball           # ball: approach line through the ball's centre Z (S1: in the ring's plane) | point: through p
     approach: palm            # palm: the palm moves to its clearance, blocking fingers open (the paper) | any_link
     autoclose: wrap           # wrap: joints stop on their own link, distal joints yield then wrap | staged
+    max_opening_deg: 30       # the palm approach opens a blocking finger at most this far beyond its preshape | null: up to the joint limits (the paper)
     approach_distance: 0.5    # extra start gap (object units) ...
     palm_clearance: 0.05      # ... and approach until the palm is this close (object units)
     approach_tolerance: 0.1

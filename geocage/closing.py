@@ -15,8 +15,9 @@ Approach (``approach``)
     short; the fingers that block are then opened further, a joint step at a time, at
     their proximal closing joint down to its lower limit, so each opens only as far as
     the palm needs (opening a distal joint would fold the tip back, where it cannot
-    close round anything). If a blocking finger cannot open any further the approach
-    ends short of the threshold (``reached`` False).
+    close round anything), and by at most ``max_opening`` beyond the preshape (the paper:
+    up to the joint limits, ``max_opening`` infinite). If a blocking finger cannot open any
+    further the approach ends short of the threshold (``reached`` False).
     ``any_link`` (this project before): the approach stops as soon as *any* link is within
     ``clearance``; no finger is opened.
 
@@ -141,15 +142,18 @@ def _moves_closing(spec: HandSpec, joint) -> bool:
 def approach(client: int, hand: int, obj: int, spec: HandSpec, indices: dict, angles: dict, *,
              centre: np.ndarray, direction: np.ndarray, orientation: np.ndarray, start_offset: float,
              clearance: float, finger_clearance: float, tolerance: float, max_iterations: int,
-             joint_step: float, mode: str = "palm") -> dict:
+             joint_step: float, mode: str = "palm", max_opening: float = np.inf) -> dict:
     """Move the hand along the line ``centre + offset * direction`` (metres) towards the object.
 
     The palm frame starts ``start_offset`` out (clear of the object) and the offset shrinks
     (module doc). ``angles`` is updated in place with any opening. Returns ``position`` (3,),
     ``offset``, ``distance`` (of the palm, or of the whole hand for ``any_link``), ``travel``,
     ``reached`` (within tolerance of the clearance), ``opened`` ({joint: rad opened}) and
-    ``iterations``.
+    ``iterations``. ``max_opening`` (rad) caps each proximal joint's opening beyond its
+    angle in ``angles`` at the start.
     """
+    if not max_opening >= 0:
+        raise ValueError(f"max_opening must be >= 0 rad, got {max_opening}")
     if mode not in APPROACHES:
         raise ValueError(f"approach mode must be one of {APPROACHES}, got {mode!r}")
     tracing.set_phase("approach")
@@ -183,7 +187,7 @@ def approach(client: int, hand: int, obj: int, spec: HandSpec, indices: dict, an
             if step <= 1e-3 * clearance:
                 blocking = [f for f, value in by_finger.items() if value - finger_clearance <= 1e-3 * clearance]
                 if not _open_fingers(client, hand, obj, spec, indices, angles, blocking, joint_step,
-                                     finger_clearance):
+                                     finger_clearance, start, max_opening):
                     break
                 continue
         offset -= step
@@ -195,9 +199,11 @@ def approach(client: int, hand: int, obj: int, spec: HandSpec, indices: dict, an
             "travel": float(travel), "reached": bool(reached), "opened": opened, "iterations": iterations}
 
 
-def _open_fingers(client, hand, obj, spec, indices, angles, fingers, joint_step, finger_clearance) -> bool:
-    """Open each finger a step at its first closing joint that can still open and whose
-    opening keeps the finger clear; False if some finger could not open at all."""
+def _open_fingers(client, hand, obj, spec, indices, angles, fingers, joint_step, finger_clearance,
+                  start, max_opening) -> bool:
+    """Open each finger a step at its first closing joint that can still open (down to its
+    lower limit, and at most ``max_opening`` below its angle in ``start``) and whose opening
+    keeps the finger clear; False if some finger could not open at all."""
     every = True
     for finger in fingers:
         links = [indices[joint.name] for joint in spec.finger_joints(finger)]
@@ -205,10 +211,11 @@ def _open_fingers(client, hand, obj, spec, indices, angles, fingers, joint_step,
                      for link in links)
         done = False
         for joint in spec.closing_joints(finger)[:1]:  # the proximal joint: a folded-back tip cannot close
-            if angles[joint.name] <= joint.lower + 1e-9:
+            lower = max(joint.lower, start[joint.name] - max_opening)
+            if angles[joint.name] <= lower + 1e-9:
                 continue
             old = angles[joint.name]
-            angles[joint.name] = max(old - joint_step, joint.lower)
+            angles[joint.name] = max(old - joint_step, lower)
             set_closing(client, hand, spec, indices, angles, [joint.name])
             after = min(link_distances(client, hand, obj, 4 * finger_clearance + 1e-3).get(link, np.inf)
                         for link in links)

@@ -185,7 +185,7 @@ def synthesize_hand_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand_n
                           joint_step: float = 0.05, max_close_iterations: int = 4000,
                           finger_collisions: bool = False, inset_margin: bool = True,
                           placement: str = "ball", approach_mode: str = "palm", autoclose_mode: str = "wrap",
-                          spec: HandSpec | None = None) -> dict:
+                          max_opening_deg: float | None = None, spec: HandSpec | None = None) -> dict:
     """Place a hand on a ball, approach, and autoclose it (module doc).
 
     Parameters
@@ -231,6 +231,9 @@ def synthesize_hand_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand_n
         Build the object as the verifier does (hulls inset by PyBullet's margin).
     placement, approach_mode, autoclose_mode : str
         See the module doc and geocage/closing.py.
+    max_opening_deg : float or None
+        The palm approach opens a blocking finger's proximal joint at most this far beyond
+        the preshape, degrees; None: up to the joint limits (the paper).
     spec : HandSpec, optional
         A hand already loaded (default: ``load_hand(hand_name)``).
 
@@ -256,6 +259,9 @@ def synthesize_hand_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand_n
     axis = None if axis is None else _check_vector(axis, "axis")
     if line_centre is not None:
         line_centre = _check_vector(line_centre, "line_centre")
+    if max_opening_deg is not None and not (np.isfinite(max_opening_deg) and max_opening_deg >= 0):
+        raise ValueError(f"max_opening_deg must be a number >= 0 or None, got {max_opening_deg!r}")
+    max_opening = np.inf if max_opening_deg is None else float(np.radians(max_opening_deg))
     if cage == "S1" and axis is None:
         raise ValueError("an S1 grasp needs the ball's major axis")
     line = place_on_ball(cage, point, normal, axis, line_centre, placement)
@@ -284,7 +290,8 @@ def synthesize_hand_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand_n
             moved = approach(client, hand, obj.body_id, spec, indices, angles, centre=centre,
                              direction=line.direction, orientation=orientation, start_offset=start,
                              clearance=clearance, finger_clearance=2.0 * threshold, tolerance=approach_tolerance,
-                             max_iterations=max_approach_iterations, joint_step=joint_step, mode=approach_mode)
+                             max_iterations=max_approach_iterations, joint_step=joint_step, mode=approach_mode,
+                             max_opening=max_opening)
             if best is None or moved["distance"] < best[0]["distance"]:
                 best = (moved, dict(angles), orientation, roll)
             if moved["reached"] or approach_mode == "any_link":
@@ -323,7 +330,8 @@ def synthesize_hand_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand_n
                        "approach_tolerance": approach_tolerance, "close_threshold": close_threshold,
                        "joint_step": joint_step, "inset_margin": inset_margin,
                        "finger_collisions": finger_collisions, "placement": placement,
-                       "approach": approach_mode, "autoclose": autoclose_mode},
+                       "approach": approach_mode, "autoclose": autoclose_mode,
+                       "max_opening_deg": max_opening_deg},
     }
 
 

@@ -166,6 +166,9 @@ class HandOptions(_Section):
     autoclose: Literal["wrap", "staged"] = Field(
         "wrap", description="wrap: each joint stops on its own link's contact, distal joints yield and then wrap; "
         "staged: proximal stage first, a distal touch stops it (this project before)")
+    max_opening_deg: float | None = Field(
+        30.0, ge=0, description="the palm approach opens a blocking finger's proximal joint at most this far "
+        "beyond its preshape, degrees; null: up to the joint limits (the paper)")
     approach_distance: float = Field(0.5, gt=0, description="extra start gap to the object, object units")
     palm_clearance: float = Field(0.05, gt=0, description="the approach stops when the palm (or, any_link, "
                                   "any link) is this close, object units")

@@ -394,6 +394,26 @@ def test_synthesize_and_builder_check_their_inputs():
 # ----------------------------------------------------------- controls of the caging test
 
 
+def test_palm_approach_opens_fingers_at_most_max_opening_beyond_the_preshape():
+    hand, cage, make, point, normal, axis = CASES["schunk_sdh-S2-sphere"]
+    parts = make()
+
+    def opened(max_opening_deg):
+        grasp = synthesize_hand_grasp(parts, hand, np.array(point, float), np.array(normal, float),
+                                      np.array(axis, float), cage, METRES_PER_UNIT,
+                                      finger_length=FINGER_LENGTH, max_opening_deg=max_opening_deg)
+        assert grasp["parameters"]["max_opening_deg"] == max_opening_deg
+        return grasp, np.degrees(list(grasp["opened"].values()))
+
+    free, wide = opened(None)  # the paper: up to the joint limits; the fingers open 57-60 deg here
+    assert len(wide) == 3 and wide.min() > 50
+    capped, narrow = opened(10.0)
+    assert len(narrow) == 3 and np.all(narrow <= 10.0 + 1e-9) and narrow.max() > 9.9
+    assert capped["palm_distance"] > free["palm_distance"]  # the capped fingers stop the palm earlier
+    with pytest.raises(ValueError, match="max_opening_deg"):
+        opened(-1.0)
+
+
 def test_a_hand_left_open_fails():
     grasp, parts = grasp_for("hexapus-S2-sphere")
     opened = dict(grasp, joint_angles=[grasp["preshape"][name] for name in grasp["joint_names"]])
