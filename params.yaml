@@ -119,5 +119,15 @@ verify:                   # PyBullet, DIRECT mode
   inset_margin: true      # inset hulls by PyBullet's 1 mm collision margin
   stop: decided           # stop at the step the verdict is certain (floor touched, or out of the hand's reach) | end: every step, as the paper
 
+certify:                  # can the object leave the fixed, closed hand at all? (escape-path search, OMPL)
+  time_limit: 1.0         # s per grasp: "no_escape_found" within it is evidence of a cage, not a proof
+  planner: RRTConnect     # RRTConnect | RRT | KPIECE1 | BKPIECE1 | LBKPIECE1 | BITstar | PRM | EST
+  penetration: 0.0        # m: a state is valid when the object penetrates no hand link deeper
+  resolution: 0.5         # no object point moves more than this fraction of the thinnest link between checks
+  energy_time_limit: 0.25 # s after an escape to lower the escape-energy bound (bisection on a ceiling)
+  energy_tries: 4
+  goal_states: 16         # poses out of the hand's reach given to the planner as goals
+  inset_margin: true
+
 aggregate:
   decimals: 2             # decimals of the curvature and winding cells in reports/table1.tex

@@ -218,6 +218,21 @@ class VerifyParams(_Section):
         "floor, or is below the hand's reach for good; the same passed as end); end: every step, as the paper")
 
 
+class CertifyParams(_Section):
+    time_limit: float = Field(1.0, gt=0, description="seconds for the escape search of one grasp (OMPL)")
+    planner: Literal["RRTConnect", "RRT", "KPIECE1", "BKPIECE1", "LBKPIECE1", "BITstar", "PRM", "EST"] = Field(
+        "RRTConnect", description="OMPL geometric planner (benchmarks/bench_certify.py compares them)")
+    penetration: float = Field(0.0, ge=0, description="a state is valid when the object penetrates no hand link "
+                               "deeper than this, m (the shake test counts contact from 0)")
+    resolution: float = Field(0.5, gt=0, le=1, description="no object point moves more than this fraction of the "
+                              "thinnest hand link between checked states")
+    energy_time_limit: float = Field(0.25, ge=0, description="seconds, after an escape, for lowering the "
+                                     "escape-energy bound (bisection on a ceiling)")
+    energy_tries: int = Field(4, ge=0, description="bisection tries within energy_time_limit")
+    goal_states: int = Field(16, ge=1, description="poses out of the hand's reach given to the planner as goals")
+    inset_margin: bool = Field(True, description="build the object as verify does")
+
+
 class AggregateParams(_Section):
     decimals: int = Field(2, ge=0, le=6, description="decimals of the curvature and winding cells in table1.tex")
 
@@ -235,6 +250,7 @@ class Params(_Section):
     hands: HandsParams = HandsParams()
     synthesize: SynthesizeParams = SynthesizeParams()
     verify: VerifyParams = VerifyParams()
+    certify: CertifyParams = CertifyParams()
     aggregate: AggregateParams = AggregateParams()
 
     @field_validator("objects")

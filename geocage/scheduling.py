@@ -19,7 +19,7 @@ from .cache import Task
 
 # median seconds per task of the full default run (benchmarks/results/bench_full.csv)
 STAGE_SECONDS = {"load": 0.4, "noise": 0.03, "reconstruct": 5.0, "remesh": 3.3, "decompose": 20.0,
-                 "scores": 0.1, "synthesize": 0.35, "verify": 0.5, "aggregate": 1.5}
+                 "scores": 0.1, "synthesize": 0.35, "verify": 0.5, "certify": 0.8, "aggregate": 1.5}
 # verify of a net at scale <= 1: a closed net of ~1000 spheres around the whole object
 CLOSED_NET_VERIFY_SECONDS = 2.5
 # what starting a pool of spawned workers costs (imports of numpy, open3d, pybullet, ...)

@@ -36,10 +36,12 @@ from .cache import PROJECT_ROOT, Store, Task, canonical_json, library_version, s
     stage_sources
 from .params import Params, resolve_mesh_path
 
-STAGES = ["load", "noise", "reconstruct", "remesh", "decompose", "scores", "synthesize", "verify", "aggregate"]
+STAGES = ["load", "noise", "reconstruct", "remesh", "decompose", "scores", "synthesize", "verify", "certify",
+          "aggregate"]
 PAPER_TABLE = PROJECT_ROOT / "data" / "paper" / "table1.csv"
 REPORT_FILES = ("results.csv", "timings.csv", "table1.csv", "table1.tex", "table1.txt", "table1.png",
-                "table1_vs_paper.md", "success_by_scale.png", "paper_comparison.png")
+                "table1_vs_paper.md", "success_by_scale.png", "paper_comparison.png", "certificate.md",
+                "certificate.png")
 LIBRARIES_RECORDED = ("numpy", "scipy", "trimesh", "open3d", "pymeshlab", "gpytoolbox",
                       "potpourri3d", "coacd", "pybullet", "rerun-sdk")
 TEST_DELAY_ENV = "GEOCAGE_TEST_DELAY"  # "stage=seconds": tests only, to kill a task mid-write
@@ -112,11 +114,16 @@ def build_graph(params: Params, base: Path) -> list[Task]:
                                       {**params.verify.model_dump(),
                                        "seed": derive_seed(exp.seed, "verify", obj, k, s, hand, cage)},
                                       {"grasp": synth, "parts": decompose})
-                        tasks += [synth, verify]
-    results = {task.name: task for task in tasks if task.stage in ("scores", "verify")}
+                        certify = Task("certify", label,
+                                       {**params.certify.model_dump(),
+                                        "seed": derive_seed(exp.seed, "certify", obj, k, s, hand, cage)},
+                                       {"grasp": synth, "parts": decompose})
+                        tasks += [synth, verify, certify]
+    results = {task.name: task for task in tasks if task.stage in ("scores", "verify", "certify")}
     tasks.append(Task("aggregate", {}, {**params.aggregate.model_dump(), "objects": list(exp.objects),
                                         "samples": exp.samples, "sigma": params.noise.sigma,  # for the caption
-                                        "paper_table_sha256": sha256_file(PAPER_TABLE)},
+                                        "paper_table_sha256": sha256_file(PAPER_TABLE),
+                                        "certify_time_limit": params.certify.time_limit},
                       results, context={"paper_table": str(PAPER_TABLE)}))
     return tasks
 

@@ -14,6 +14,8 @@ made by :mod:`geocage.reports`):
   scale the best curvature integral and winding value (mean and sample std, ddof = 1,
   over the K samples, in multiples of pi) and the success rate of every hand, with n and
   a 95 % Wilson interval in the CSV; the LaTeX is a complete ``table*``.
+* ``certificate.md`` / ``certificate.png``: shake test against caging certificate per hand
+  and cage (geocage.certificates); ``results.csv`` has the certificate's columns.
 * ``success_by_scale.png`` and ``paper_comparison.png`` (a plot that cannot be drawn is
   a warning, never a failed task).
 """
@@ -25,16 +27,17 @@ import json
 import pandas as pd
 
 from geocage import recording
+from geocage.certificates import add_certificates, agreement_table, certificate_markdown, plot_certificates
 from geocage.entities import entity_path
 from geocage.reports import (LatexUnavailable, comparison_markdown, plot_paper_comparison, plot_success_by_scale,
                              render_latex_table, results_table, table1, table1_latex, table1_text)
 
-SOURCES = ("geocage/reports.py", "geocage/entities.py", "geocage/recording.py")
+SOURCES = ("geocage/reports.py", "geocage/certificates.py", "geocage/entities.py", "geocage/recording.py")
 LIBRARIES = ("pandas", "matplotlib", "scipy")
 
 
 def run(ctx) -> dict:
-    scores, verifies, timings = [], [], []
+    scores, verifies, certificates, timings = [], [], [], []
     for name, folder in sorted(ctx.inputs.items()):
         meta = json.loads((folder / "meta.json").read_text())
         timings.append({**{k: meta["label"].get(k) for k in ("object", "scale", "sample", "hand", "cage")},
@@ -44,7 +47,11 @@ def run(ctx) -> dict:
         elif meta["stage"] == "verify":
             verifies.append({**json.loads((folder / "result.json").read_text()), "verify_key": folder.name,
                              "entity": entity_path("verify", meta["label"])})
-    results = results_table(scores, verifies)
+        elif meta["stage"] == "certify":
+            certificate = json.loads((folder / "certificate.json").read_text())
+            certificate.pop("path", None)  # the poses stay in the artefact
+            certificates.append({**certificate, "certify_key": folder.name})
+    results = add_certificates(results_table(scores, verifies), certificates)
     objects = ctx.params["objects"]
     table = table1(results, objects)
     results.to_csv(ctx.out / "results.csv", index=False, float_format="%.6g")
@@ -61,8 +68,13 @@ def run(ctx) -> dict:
     paper = pd.read_csv(ctx.context["paper_table"])
     (ctx.out / "table1_vs_paper.md").write_text(comparison_markdown(table, paper))
     recording.log_text(ctx.rec, "aggregate/table1", "```\n" + text + "\n```")
+    agreement = agreement_table(results) if certificates else None
+    if agreement is not None:
+        (ctx.out / "certificate.md").write_text(certificate_markdown(agreement, ctx.params.get("certify_time_limit")))
     plots = {"success_by_scale.png": lambda path: plot_success_by_scale(table, path, paper),
              "paper_comparison.png": lambda path: plot_paper_comparison(table, paper, path)}
+    if agreement is not None:
+        plots["certificate.png"] = lambda path: plot_certificates(agreement, path)
     for image, plot in plots.items():
         try:  # a plot that cannot be drawn is a warning: the tables above are the results
             plot(ctx.out / image)
@@ -71,4 +83,5 @@ def run(ctx) -> dict:
             ctx.warn(f"{image} was not drawn: {type(exc).__name__}: {exc}")
             continue
         ctx.rec.log(f"aggregate/{image[:-4]}", recording.rr.EncodedImage(path=ctx.out / image))
-    return {"rows": int(len(results)), "cells": int(len(table)), "verify_results": len(verifies)}
+    return {"rows": int(len(results)), "cells": int(len(table)), "verify_results": len(verifies),
+            "certificates": len(certificates)}

@@ -1,0 +1,77 @@
+"""Certify: could the object leave the fixed, closed hand at all? (escape-path search)
+
+A thin runner over :func:`geocage.certify.certify_grasp` (world, validity, goal, proof
+and escape-energy bound are documented there): it loads the grasp and the convex parts
+that verify reads, searches for an escape path, and stores ``certificate.json`` and the
+escape (the object leaving the hand on the ``escape_step`` timeline) in the recording.
+
+``certificate.json`` holds no wall times (they go to meta.json): a search that ends before
+its time limit gives the same bytes on every run; one that runs into it (no escape found)
+differs only in ``checks``, the number of states the planner checked in that time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+SOURCES = ("geocage/certify.py", "geocage/shake.py", "geocage/physics.py", "geocage/parts.py", "geocage/hands.py",
+           "geocage/grasping.py", "geocage/closing.py", "geocage/recording.py", "geocage/viewer.py",
+           "geocage/tracing.py", "data/hands/hexapus.yaml", "data/hands/two_finger.yaml",
+           "data/hands/schunk_sdh.yaml", "data/hands/anthropomorphic.yaml")
+LIBRARIES = ("ompl", "pybullet", "numpy", "scipy")
+RESULT_LABELS = ("object", "scale", "sample", "hand", "cage")
+ESCAPE_TIMELINE = "escape_step"
+FRAMES_PER_SEGMENT = 12  # recording: states drawn per segment of the escape path
+
+
+def run(ctx) -> dict:
+    import json
+
+    from geocage import recording, viewer
+    from geocage.certify import certify_grasp, hand_drawing, hand_from_grasp, interpolate_path, object_frames
+    from geocage.parts import load_parts
+
+    grasp = json.loads((ctx.inputs["grasp"] / "grasp.json").read_text())
+    parts = load_parts(ctx.inputs["parts"] / "parts.npz")
+    mpu = grasp["metres_per_unit"]
+    hand = hand_from_grasp(grasp)
+    options = {k: v for k, v in ctx.params.items() if k != "seed"}
+    result = certify_grasp(parts, hand, mpu, ctx.params["seed"], **options)
+    timing = {"search_time": result.pop("search_time"), "energy_time": result.pop("energy_time")}
+    record = {**{k: ctx.label[k] for k in RESULT_LABELS}, "seed": ctx.params["seed"], **result}
+    with open(ctx.out / "certificate.json", "w") as handle:
+        json.dump(record, handle, indent=1, sort_keys=True)
+
+    rr = recording.rr
+    base = ctx.entity
+    ctx.rec.log(base, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)  # metres, gravity along -z
+    offsets = np.cumsum([0] + [len(v) for v, _ in parts])[:-1]
+    recording.log_mesh(ctx.rec, f"{base}/object/parts", np.concatenate([v for v, _ in parts]) * mpu,
+                       np.concatenate([f + o for (_, f), o in zip(parts, offsets)]), color=(170, 170, 190))
+    if grasp["hand"] == "net":
+        centres, radii = hand
+        ctx.rec.log(f"{base}/hand/net", rr.Points3D((centres * mpu).astype(np.float32),
+                                                    radii=(radii * mpu).astype(np.float32),
+                                                    colors=[(60, 90, 220)]), static=True)
+    else:
+        drawing = hand_drawing(hand, mpu)
+        viewer.log_hand_static(ctx.rec, base, drawing["shapes"], drawing["link_names"], drawing["positions"],
+                               drawing["quaternions"])
+    inertial = result["object_inertial_frame"]
+    if result["path"] is not None:
+        centres_path, quaternions = interpolate_path(np.array(result["path"]["positions"]),
+                                                     np.array(result["path"]["quaternions"]), FRAMES_PER_SEGMENT)
+    else:  # no escape: the object stays where the grasp holds it
+        centres_path = np.array([result["start"]["position"]])
+        quaternions = np.array([result["start"]["quaternion"]])
+    positions, orientations = object_frames(centres_path, quaternions, np.array(inertial["center_of_mass"]),
+                                            np.array(inertial["principal_axes"]))
+    steps = np.arange(len(positions))
+    ctx.rec.send_columns(f"{base}/object", indexes=[rr.TimeColumn(ESCAPE_TIMELINE, sequence=steps)],
+                         columns=rr.Transform3D.columns(translation=positions, quaternion=orientations))
+    viewer.send_scalars(ctx.rec, f"{base}/plots/rise", steps, centres_path[:, 2] - centres_path[0, 2],
+                        timeline=ESCAPE_TIMELINE)
+    lift = "none found" if result["lift"] is None else f"{result['lift'] * 1000:.1f} mm ({result['lift_fraction']:.2f} of the object's size)"
+    recording.log_text(ctx.rec, f"{base}/result", f"outcome: **{result['outcome']}**, escape-energy bound (lift): "
+                       f"{lift}, states checked {result['checks']}, thinnest-link resolution {result['delta'] * 1000:.2f} mm")
+    return {"outcome": result["outcome"], "lift": result["lift"], "checks": result["checks"], **timing}
