@@ -15,7 +15,7 @@ from conftest import run_pipeline, stage_counts, write_params
 from geocage.recording import recording_entities
 from geocage.reports import render_latex_table
 
-SMALL = {"verify": {"motions": 3}, "decompose": {"max_faces": 2000, "mcts_iterations": 40, "resolution": 1000},
+SMALL = {"verify": {"motions": 3}, "certify": {"time_limit": 0.5, "energy_time_limit": 0.1}, "decompose": {"max_faces": 2000, "mcts_iterations": 40, "resolution": 1000},
          "hands": {"S2": ["hexapus"], "S1": ["net"]}}
 HAND = {"S2": "hexapus", "S1": "net"}
 
@@ -54,6 +54,37 @@ def test_results_csv_holds_every_verify_result(run):
         assert row["entity"] == f"verify/k{row['sample']:02d}/s{row['scale']:g}/{row['hand']}/{row['cage']}"
         entities = recording_entities(run["reports"] / "recordings" / f"{row['object']}.rrd")
         assert any(e.startswith("/" + row["entity"] + "/") for e in entities)
+
+
+def test_results_csv_holds_every_certificate_and_the_agreement_report_counts_them(run):
+    results = pd.read_csv(run["reports"] / "results.csv", keep_default_na=False)
+    certificates = sorted((run["store"] / "certify").glob("*/certificate.json"))
+    assert len(certificates) == 2 * 2 * 2
+    for path in certificates:
+        c = json.loads(path.read_text())
+        assert c["outcome"] in ("escaped", "no_escape_found")
+        assert (c["path"] is None) == (c["outcome"] == "no_escape_found") == (c["lift"] is None)
+        row = results[(results["object"] == c["object"]) & (results["sample"] == c["sample"])
+                      & (results["hand"] == c["hand"]) & (results["cage"] == c["cage"])]
+        assert len(row) == 1 and row["certificate"].iloc[0] == c["outcome"]
+        assert row["certify_key"].iloc[0] == path.parent.name
+        if c["lift"] is not None:
+            assert float(row["escape_lift"].iloc[0]) == pytest.approx(c["lift"], rel=1e-5, abs=1e-9)
+        assert "search_time" not in c  # wall times go to meta.json only
+    report = (run["reports"] / "certificate.md").read_text()
+    grasps = results[results["hand"] != ""]
+    for hand, cage in {("hexapus", "S2"), ("net", "S1")}:
+        line = next(line for line in report.splitlines() if line.startswith(f"| {hand} | {cage} |"))
+        cells = [cell.strip() for cell in line.strip("|").split("|")]
+        group = grasps[(grasps["hand"] == hand) & (grasps["cage"] == cage)]
+        passed, escaped = group["passed"].astype(str) == "True", group["certificate"] == "escaped"
+        assert [int(x) for x in cells[2:7]] == [len(group), int((passed & ~escaped).sum()),
+                                                int((passed & escaped).sum()), int((~passed & escaped).sum()),
+                                                int((~passed & ~escaped).sum())]
+    assert (run["reports"] / "certificate.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    cup = recording_entities(run["reports"] / "recordings" / "cup.rrd")
+    assert any(e.startswith("/certify/k01/s1/hexapus/S2/object") for e in cup)
+    assert any(e.startswith("/certify/k01/s1/hexapus/S2/hand_links") for e in cup)
 
 
 def test_table1_cells_match_the_verify_and_score_results(run):

@@ -1,0 +1,105 @@
+"""The caging certificate against its budget and planner, on a subset of the Table I grasps.
+
+    python benchmarks/bench_certify.py [--per-group 4] [--budgets 1,2,5,10]
+        [--planners RRTConnect,RRT,KPIECE1,BITstar] [--planner-budget 1] [--jobs 2]
+        [--out benchmarks/results/bench_certify.csv]
+
+Reads the grasps and shake-test results of the default run from the store (run
+``python pipeline.py --until verify`` first). Per hand and cage it takes up to
+``--per-group`` grasps whose object the shake test dropped to the floor and as many it held
+(chosen with a fixed seed), and runs :func:`geocage.certify.certify_grasp` on each with
+the default planner at every budget, and with every planner at ``--planner-budget``. Writes
+one row per (grasp, planner, budget) and prints, per budget and planner, the share of
+floor failures for which an escape was found, the share of held grasps with one, and the
+median search time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from geocage.cache import Store  # noqa: E402
+from geocage.params import load_params  # noqa: E402
+from geocage.workflow import build_graph  # noqa: E402
+
+
+def run_one(job: dict) -> dict:
+    from geocage.certify import certify_grasp, hand_from_grasp
+    from geocage.parts import load_parts
+
+    grasp = json.loads((Path(job["grasp"]) / "grasp.json").read_text())
+    parts = load_parts(Path(job["parts"]) / "parts.npz")
+    options = {**job["certify"], "time_limit": job["budget"], "planner": job["planner"]}
+    options.pop("seed")
+    result = certify_grasp(parts, hand_from_grasp(grasp), grasp["metres_per_unit"], job["certify"]["seed"], **options)
+    return {**job["label"], "shake": job["shake"], "planner": job["planner"], "budget": job["budget"],
+            "outcome": result["outcome"], "lift": result["lift"], "checks": result["checks"],
+            "search_time": result["search_time"], "energy_time": result["energy_time"]}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--params", default=str(ROOT / "params.yaml"))
+    parser.add_argument("--store", default=str(ROOT / "data" / "derived"))
+    parser.add_argument("--per-group", type=int, default=4)
+    parser.add_argument("--budgets", default="1,2,5,10")
+    parser.add_argument("--planners", default="RRTConnect,RRT,KPIECE1,BITstar")
+    parser.add_argument("--planner-budget", type=float, default=1.0)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "bench_certify.csv"))
+    args = parser.parse_args()
+    params, base = load_params(Path(args.params), [])
+    store = Store(args.store)
+    tasks = build_graph(params, base)
+    certify = {tuple(t.label.values()): t for t in tasks if t.stage == "certify"}
+    candidates = []
+    for task in tasks:
+        if task.stage != "verify":
+            continue
+        if store.check(task.stage, task.key) is not None:
+            raise SystemExit(f"{task.name} is not in {args.store}: run `python pipeline.py --until verify` first")
+        result = json.loads((store.path(task.stage, task.key) / "result.json").read_text())
+        shake = "held" if result["passed"] else ("floor" if result["fell"] else "other")
+        if shake == "other":
+            continue
+        inputs = {name: str(store.path(t.stage, t.key)) for name, t in task.inputs.items()}
+        candidates.append({"label": task.label, "shake": shake, **inputs,
+                           "certify": certify[tuple(task.label.values())].params})
+    rng = np.random.default_rng(args.seed)
+    chosen = []
+    frame = pd.DataFrame([{**c["label"], "shake": c["shake"], "index": i} for i, c in enumerate(candidates)])
+    for _, group in frame.groupby(["hand", "cage", "shake"], sort=True):
+        take = rng.permutation(group["index"].to_numpy())[: args.per_group]
+        chosen += [candidates[i] for i in sorted(take)]
+    budgets = [float(b) for b in args.budgets.split(",")]
+    planners = args.planners.split(",")
+    default = params.certify.planner
+    jobs = [{**c, "planner": default, "budget": b} for c in chosen for b in budgets]
+    jobs += [{**c, "planner": pl, "budget": args.planner_budget} for c in chosen for pl in planners
+             if not (pl == default and args.planner_budget in budgets)]
+    print(f"{len(chosen)} grasps, {len(jobs)} searches", flush=True)
+    with cf.ProcessPoolExecutor(args.jobs) as pool:
+        rows = list(pool.map(run_one, jobs))
+    table = pd.DataFrame(rows)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    table.to_csv(args.out, index=False, float_format="%.6g")
+    table["escaped"] = table["outcome"] == "escaped"
+    summary = table.groupby(["planner", "budget", "shake"]).agg(
+        n=("escaped", "size"), escape_share=("escaped", "mean"), median_time=("search_time", "median")).unstack("shake")
+    print(summary.round(3).to_string())
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
