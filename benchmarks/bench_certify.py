@@ -3,6 +3,7 @@
     python benchmarks/bench_certify.py [--per-group 4] [--budgets 1,2,5,10]
         [--planners RRTConnect,RRT,KPIECE1,BITstar] [--planner-budget 1] [--jobs 2]
         [--out benchmarks/results/bench_certify.csv]
+    python benchmarks/bench_certify.py --cost
 
 Reads the grasps and shake-test results of the default run from the store (run
 ``python pipeline.py --until verify`` first). Per hand and cage it takes up to
@@ -12,6 +13,10 @@ the default planner at every budget, and with every planner at ``--planner-budge
 one row per (grasp, planner, budget) and prints, per budget and planner, the share of
 floor failures for which an escape was found, the share of held grasps with one, and the
 median search time.
+
+``--cost`` reads every task's wall time (meta.json) of the run from the store and prints
+the certify stage's summed time against that of all other stages: the share the
+certificate adds to a cold full run (all tasks run on the same workers).
 """
 
 from __future__ import annotations
@@ -43,12 +48,35 @@ def run_one(job: dict) -> dict:
     options.pop("seed")
     result = certify_grasp(parts, hand_from_grasp(grasp), grasp["metres_per_unit"], job["certify"]["seed"], **options)
     return {**job["label"], "shake": job["shake"], "planner": job["planner"], "budget": job["budget"],
-            "outcome": result["outcome"], "lift": result["lift"], "checks": result["checks"],
+            "outcome": result["outcome"], "found_by": result["found_by"], "lift": result["lift"],
+            "checks": result["checks"], "rollout_steps": result["rollout_steps"],
             "search_time": result["search_time"], "energy_time": result["energy_time"]}
+
+
+def cost(params: Path, store: Store) -> None:
+    """Summed task time (meta.json wall_time) per stage of every task of the run."""
+    loaded, base = load_params(params, [])
+    rows = []
+    for task in build_graph(loaded, base):
+        if store.check(task.stage, task.key) is not None:
+            raise SystemExit(f"{task.name} is not in the store: run `python pipeline.py` first")
+        meta = json.loads((store.path(task.stage, task.key) / "meta.json").read_text())
+        rows.append({"stage": task.stage, "hand": task.label.get("hand"), "cage": task.label.get("cage"),
+                     "wall_time_s": meta["wall_time"]})
+    table = pd.DataFrame(rows)
+    by_stage = table.groupby("stage", sort=False)["wall_time_s"].agg(["sum", "median", "max", "size"])
+    print(by_stage.round(2).to_string())
+    certify = float(by_stage.loc["certify", "sum"])
+    rest = float(by_stage["sum"].sum()) - certify
+    print(f"certify: {certify:.0f} s of task time against {rest:.0f} s for all other stages of a cold run: "
+          f"+{100 * certify / rest:.0f} % (target: at most +50 %)")
+    hands = table[table["stage"] == "certify"].groupby(["hand", "cage"])["wall_time_s"].agg(["sum", "median", "max"])
+    print(hands.round(2).to_string())
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--cost", action="store_true", help="only the certify stage's share of the last run's time")
     parser.add_argument("--params", default=str(ROOT / "params.yaml"))
     parser.add_argument("--store", default=str(ROOT / "data" / "derived"))
     parser.add_argument("--per-group", type=int, default=4)
@@ -59,6 +87,9 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "bench_certify.csv"))
     args = parser.parse_args()
+    if args.cost:
+        cost(Path(args.params), Store(args.store))
+        return
     params, base = load_params(Path(args.params), [])
     store = Store(args.store)
     tasks = build_graph(params, base)

@@ -67,8 +67,9 @@ def _auc(positive: np.ndarray, negative: np.ndarray) -> float:
 
 def agreement_table(results: pd.DataFrame) -> pd.DataFrame:
     """Per hand and cage (and ``all``): grasps with both verdicts, the count of each category,
-    ``agreement`` (cage + escaped, share), ``floor_escapes`` (share of the shake failures with
-    the object on the floor for which an escape was found), ``lift_auc`` (over the grasps with
+    ``agreement`` (caged + escaped, share), ``floor_escapes`` (share of the shake failures
+    that dropped the object, on the floor or out of the hand's reach for good, for which an
+    escape was found), ``lift_auc`` (over the grasps with
     an escape: the chance that one the shake test held needs a higher lift than one it
     dropped; 0.5 = the bound says nothing about shake success) and the median lift (m) of
     held and dropped grasps with an escape."""
@@ -81,7 +82,10 @@ def agreement_table(results: pd.DataFrame) -> pd.DataFrame:
         n = int(len(group))
         row = {"hand": hand, "cage": cage, "n": n, **{name: int(counts.get(name, 0)) for name in CATEGORIES}}
         row["agreement"] = (row["caged"] + row["escaped"]) / n if n else float("nan")
-        floor = group[~group["passed"].astype(bool) & group["fell"].astype(bool)]
+        # dropped: on the floor, or below the hand's reach for good (verify's early stop: it can
+        # only fall to the floor)
+        dropped = group["fell"].astype(bool) | group["decided_by"].isin(("floor", "reach"))
+        floor = group[~group["passed"].astype(bool) & dropped]
         row["floor_failures"] = int(len(floor))
         row["floor_escapes"] = float((floor["certificate"] == "escaped").mean()) if len(floor) else float("nan")
         escaped = group[group["certificate"] == "escaped"]
@@ -104,13 +108,14 @@ def certificate_markdown(table: pd.DataFrame, time_limit: float | None = None) -
         "(geocage/certify.py). **caged**: held, no escape found; **friction/gravity**: held, but a "
         "collision-free way out exists (a friction grasp, or the object resting in an open hand); "
         "**escaped**: dropped, and a way out exists; **caged but dropped**: dropped although no "
-        "escape was found. Floor escapes: of the grasps whose object fell to the floor, the share "
-        "for which an escape was found. Lift AUC: among grasps with an escape, the chance that one "
+        "escape was found. Dropped, escape found: of the grasps whose object the shake test dropped "
+        "(on the floor, or below the hand's reach for good, where verify stops), the share for "
+        "which an escape was found. Lift AUC: among grasps with an escape, the chance that one "
         "the shake test held needs a higher escape lift (the escape-energy bound) than one it "
         "dropped (0.5: no relation). Lifts in mm (medians over grasps with an escape).",
         "",
         "| hand | cage | n | caged | friction/gravity | escaped | caged but dropped | agreement | "
-        "floor escapes | lift AUC | median lift, held | median lift, dropped |",
+        "dropped, escape found | lift AUC | median lift, held | median lift, dropped |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
 

@@ -19,9 +19,17 @@ State space
 
 Validity
     A state is valid when no part of the object penetrates a link (sphere) of the hand by
-    more than ``penetration`` metres (PyBullet's ``getClosestPoints``; the shake test counts
-    contact from distance 0, the default). Fingers among themselves do not matter: the hand
-    is fixed.
+    more than ``penetration`` metres (PyBullet's ``getClosestPoints``; default 1 mm: the
+    shake test's own trajectories, mapped into the fixed hand, sink up to 0.7 mm into the
+    fingers where the object slides out, measured on three dropped grasps). Fingers among
+    themselves do not matter: the hand is fixed.
+
+Force rollouts
+    Before planning, the object is pushed out of the held hand by a constant force along
+    14 directions in turn (-z first: gravity with the hand still), without friction
+    (class _Rollouts). Sampling planners miss the escapes that slide along the fingers
+    (narrow passages); a push finds them in a few hundred steps. A rollout only proposes
+    a path: it counts when validate_path accepts it.
 
 Goal
     The object's centre farther than ``R = reach + rho`` from h, where ``reach`` bounds the
@@ -74,7 +82,7 @@ import pybullet as p
 from geocage import physics
 from geocage.shake import as_hand_builder, hand_reach
 
-PLANNERS = ("RRTConnect", "RRT", "KPIECE1", "BKPIECE1", "LBKPIECE1", "BITstar", "PRM", "EST")
+PLANNERS = ("RRTConnect", "RRT", "KPIECE1", "BKPIECE1", "LBKPIECE1", "BITstar", "AORRTC", "PRM")
 OUTCOMES = ("escaped", "no_escape_found")
 
 
@@ -208,6 +216,105 @@ def drop_lift(problem: Problem, positions: np.ndarray, orientations: np.ndarray,
     return top, checks
 
 
+# ------------------------------------------------------------------------- force rollouts
+
+
+def rollout_directions() -> np.ndarray:
+    """Directions of the constant forces a rollout pushes the object with, (14, 3): gravity's
+    -z first, then the other five axis directions and the eight diagonals."""
+    axes = [(0, 0, -1), (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1)]
+    diagonals = [(x, y, z) for z in (-1, 1) for y in (-1, 1) for x in (-1, 1)]
+    directions = np.array(axes + diagonals, dtype=np.float64)
+    return directions / np.linalg.norm(directions, axis=1, keepdims=True)
+
+
+class _Rollouts:
+    """The object pushed out of the held hand by a constant force, without friction.
+
+    A cheap way to find the escapes a sampling planner misses in narrow passages: where the
+    object slides along the fingers. The hand is held as in the shake test (its reference
+    frame fixed by a constraint, its joints by their motors); each rollout starts from the
+    grasp, accelerates the object at ``acceleration`` along one direction, and ends when
+    the object is out of the hand's reach, stuck (no point of it moved more than ``still``
+    metres over the last ``settle`` steps), or after three times the time a free fall would take to carry it out of
+    reach (at most ``steps`` steps). The object's poses relative to the hand's
+    reference frame, mapped onto the hand's initial pose, form a path that is then checked
+    like any other (validate_path): the physics only proposes, the geometry decides.
+    """
+
+    def __init__(self, problem: Problem, reference_orientation: np.ndarray, *, steps: int, acceleration: float,
+                 record_every: int = 4, settle: int = 12, still: float = 5e-4):
+        client, hand = problem.client, problem.hand
+        self.problem, self.steps, self.acceleration = problem, steps, acceleration
+        self.record_every, self.settle, self.still = record_every, settle, still
+        self.hand_base = physics.body_pose(client, hand)
+        self.joints = [j for j in range(p.getNumJoints(hand, physicsClientId=client))
+                       if p.getJointInfo(hand, j, physicsClientId=client)[2] != p.JOINT_FIXED]
+        self.angles = [row[0] for row in p.getJointStates(hand, self.joints, physicsClientId=client)] \
+            if self.joints else []
+        self.local = physics.frame_pose_in_body(client, hand, problem.reference, reference_orientation)
+        self.reference_orientation = np.asarray(reference_orientation, dtype=np.float64)
+        masses = sum(p.getDynamicsInfo(b, link, physicsClientId=client)[0]
+                     for b in (hand, problem.obj) for link in range(-1, p.getNumJoints(b, physicsClientId=client)))
+        for body in (hand, problem.obj):
+            physics.set_contact_properties(client, body, 0.0)
+        self.hold = physics.hold_body(client, hand, problem.reference, reference_orientation,
+                                      1000.0 * masses * max(acceleration, 1.0))
+
+    def reset(self) -> None:
+        client, problem = self.problem.client, self.problem
+        p.resetBasePositionAndOrientation(problem.hand, *self.hand_base, physicsClientId=client)
+        p.resetBaseVelocity(problem.hand, [0, 0, 0], [0, 0, 0], physicsClientId=client)
+        for joint, angle in zip(self.joints, self.angles):
+            p.resetJointState(problem.hand, joint, angle, 0.0, physicsClientId=client)
+        p.resetBasePositionAndOrientation(problem.obj, problem.start_position, problem.start_orientation,
+                                          physicsClientId=client)
+        p.resetBaseVelocity(problem.obj, [0, 0, 0], [0, 0, 0], physicsClientId=client)
+        p.setGravity(0, 0, 0, physicsClientId=client)
+
+    def _relative_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The object's centre of mass pose relative to the hand's reference frame now, put
+        where that frame was at the start."""
+        client, problem = self.problem.client, self.problem
+        ref_position, ref_orientation = physics.frame_pose_in_world(client, problem.hand, *self.local)
+        position, orientation = physics.body_pose(client, problem.obj)
+        inverse = p.invertTransform(ref_position.tolist(), ref_orientation.tolist())
+        local = p.multiplyTransforms(inverse[0], inverse[1], position.tolist(), orientation.tolist())
+        world = p.multiplyTransforms(problem.reference.tolist(), self.reference_orientation.tolist(), local[0], local[1])
+        return np.asarray(world[0]), np.asarray(world[1])
+
+    def run(self, direction: np.ndarray) -> tuple[tuple[np.ndarray, np.ndarray] | None, int]:
+        """One rollout: (the path (positions (N, 3), quaternions (N, 4)) if the object got
+        out of reach, else None; steps simulated). Leaves the world as it found it."""
+        client, problem = self.problem.client, self.problem
+        outer = problem.reach + problem.radius
+        self.reset()
+        p.setGravity(*(self.acceleration * np.asarray(direction, dtype=np.float64)), physicsClientId=client)
+        positions, orientations = [problem.start_position.copy()], [problem.start_orientation.copy()]
+        # three times the time a free fall at this acceleration takes to carry the centre out of reach
+        time_step = p.getPhysicsEngineParameters(physicsClientId=client)["fixedTimeStep"]
+        needed = int(math.ceil(3.0 * math.sqrt(2.0 * outer / max(self.acceleration, 1e-9)) / time_step))
+        found, step = False, 0
+        for step in range(1, min(self.steps, max(needed, self.settle)) + 1):
+            p.stepSimulation(physicsClientId=client)
+            if step % self.record_every:
+                continue
+            position, orientation = self._relative_pose()
+            positions.append(position)
+            orientations.append(orientation)
+            if np.linalg.norm(position - problem.reference) > outer:
+                found = True
+                break
+            window = self.settle // self.record_every  # samples: stuck when it has barely moved over them
+            if step >= self.settle and len(positions) > window:
+                moved = np.linalg.norm(positions[-1] - positions[-1 - window])
+                turned = rotation_angle(orientations[-1], orientations[-1 - window])
+                if moved + problem.radius * turned < self.still:
+                    break
+        self.reset()
+        return ((np.array(positions), np.array(orientations)) if found else None), step
+
+
 # ------------------------------------------------------------------------- planning
 
 
@@ -293,9 +400,10 @@ class _Search:
 
 
 def certify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_per_unit: float, seed: int, *,
-                  time_limit: float = 1.0, planner: str = "RRTConnect", penetration: float = 0.0,
+                  time_limit: float = 0.5, planner: str = "RRTConnect", penetration: float = 0.001,
                   resolution: float = 0.5, energy_time_limit: float = 0.25, energy_tries: int = 4,
                   bounds_factor: float = 1.25, goal_factor: float = 1.05, goal_states: int = 16,
+                  rollout_steps: int = 240, rollout_acceleration: float = 9.81,
                   inset_margin: bool = True, density: float = 1000.0) -> dict:
     """Search for a path that takes the object out of the fixed, closed hand (module doc).
 
@@ -324,12 +432,16 @@ def certify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_p
         State bounds and goal sphere as multiples of R = reach + rho.
     goal_states : int
         Goal poses given to the planner.
+    rollout_steps, rollout_acceleration : int, float
+        Before planning, force rollouts (class _Rollouts) along each of rollout_directions(),
+        at most this many steps of 1/240 s each at this acceleration (m/s^2); 0 steps: none.
     inset_margin, density : as for the shake test (the object is built the same way).
 
     Returns
     -------
     dict (JSON-serialisable)
-        ``outcome`` ("escaped" or "no_escape_found"), ``path`` (escaped: ``positions``
+        ``outcome`` ("escaped" or "no_escape_found"), ``found_by`` ("rollout k": the k-th
+        force rollout, "planner", or None), ``rollout_steps`` (simulated), ``path`` (escaped: ``positions``
         (N, 3) m and ``quaternions`` (N, 4) xyzw of the object's centre of mass, world
         frame, the grasp's pose first), ``path_length`` (m, of the centre), ``lift`` (m, the
         escape-energy bound: the lowest highest rise of the centre over the paths found;
@@ -347,7 +459,9 @@ def certify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_p
     if not (time_limit > 0 and energy_time_limit >= 0 and energy_tries >= 0 and 0 < resolution <= 1):
         raise ValueError("time_limit must be > 0, energy_time_limit and energy_tries >= 0, 0 < resolution <= 1")
     builder = as_hand_builder(hand, 10.0)
-    with physics.simulation(gravity=0.0) as client:
+    # Bullet keeps contact points within 0.02 object units, as in the shake test (its fixed
+    # 0.02 m would be 0.4 units at scale 1: thousands of idle pairs in a closed net)
+    with physics.simulation(gravity=0.0, contact_breaking_threshold=0.02 * metres_per_unit) as client:
         obj = physics.create_convex_body(client, parts, metres_per_unit=metres_per_unit, density=density,
                                          friction=1.0, inset_margin=inset_margin)
         built = builder(client, physics.HandContext(metres_per_unit, obj.mass, 1.0))
@@ -369,16 +483,33 @@ def certify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_p
 
         ou.RNG.setSeed(int(seed) % (2 ** 31 - 1) + 1)
         began = time.perf_counter()
-        found, validation_checks, first = None, 0, None
-        if start_clearance >= -penetration:
-            path = search.plan(planner, time_limit)
-            if path is not None:
-                ok, top, count = validate_path(problem, *path)
+        found, validation_checks, first, found_by, rollout_steps_run = None, 0, None, None, 0
+
+        def accept(path) -> bool:
+            nonlocal found, first, validation_checks
+            ok, top, count = validate_path(problem, *path)
+            validation_checks += count
+            if ok:
+                top, count = drop_lift(problem, *path, top)
                 validation_checks += count
-                if ok:
-                    top, count = drop_lift(problem, *path, top)
-                    validation_checks += count
-                    found, first = (path, top), top
+                found, first = (path, top), top
+            return ok
+
+        if start_clearance >= -penetration:
+            if rollout_steps > 0:
+                rollouts = _Rollouts(problem, np.asarray(built.reference_orientation, dtype=np.float64),
+                                     steps=rollout_steps, acceleration=rollout_acceleration)
+                for index, direction in enumerate(rollout_directions()):
+                    path, steps = rollouts.run(direction)
+                    rollout_steps_run += steps
+                    if path is not None and accept(path):
+                        found_by = f"rollout {index}"
+                        break
+                p.removeConstraint(rollouts.hold, physicsClientId=client)
+            if found is None:
+                path = search.plan(planner, time_limit)
+                if path is not None and accept(path):
+                    found_by = "planner"
         search_time = time.perf_counter() - began
         checks = search.checks
         began = time.perf_counter()
@@ -400,7 +531,8 @@ def certify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_p
                     low_bound = ceiling
         energy_time = time.perf_counter() - began
         local = {"center_of_mass": obj.center_of_mass.tolist(), "principal_axes": obj.principal_axes.tolist()}
-    result = {"outcome": "escaped" if found else "no_escape_found", "checks": int(checks),
+    result = {"outcome": "escaped" if found else "no_escape_found", "found_by": found_by,
+              "rollout_steps": int(rollout_steps_run), "checks": int(checks),
               "validation_checks": int(validation_checks), "delta": float(delta), "reach": float(reach),
               "object_radius": radius, "start_clearance": float(start_clearance),
               "search_time": search_time, "energy_time": energy_time,

@@ -222,11 +222,14 @@ class VerifyParams(_Section):
 
 
 class CertifyParams(_Section):
-    time_limit: float = Field(1.0, gt=0, description="seconds for the escape search of one grasp (OMPL)")
-    planner: Literal["RRTConnect", "RRT", "KPIECE1", "BKPIECE1", "LBKPIECE1", "BITstar", "PRM", "EST"] = Field(
+    time_limit: float = Field(0.5, gt=0, description="seconds for the planner's escape search of one grasp (OMPL), after the rollouts")
+    planner: Literal["RRTConnect", "RRT", "KPIECE1", "BKPIECE1", "LBKPIECE1", "BITstar", "AORRTC", "PRM"] = Field(
         "RRTConnect", description="OMPL geometric planner (benchmarks/bench_certify.py compares them)")
-    penetration: float = Field(0.0, ge=0, description="a state is valid when the object penetrates no hand link "
-                               "deeper than this, m (the shake test counts contact from 0)")
+    penetration: float = Field(0.001, ge=0, description="a state is valid when the object penetrates no hand link "
+                               "deeper than this, m (Bullet's contacts in the shake test sink up to 0.7 mm)")
+    rollout_steps: int = Field(240, ge=0, description="force rollouts before planning: at most this many steps "
+                               "per direction (0: none)")
+    rollout_acceleration: float = Field(9.81, gt=0, description="the rollouts' constant acceleration, m/s^2")
     resolution: float = Field(0.5, gt=0, le=1, description="no object point moves more than this fraction of the "
                               "thinnest hand link between checked states")
     energy_time_limit: float = Field(0.25, ge=0, description="seconds, after an escape, for lowering the "

@@ -55,7 +55,7 @@ def ring(centre, normal, radius, count=48):
     return np.asarray(centre, float) + radius * (np.outer(np.cos(angle), u) + np.outer(np.sin(angle), v))
 
 
-def assert_path_collision_free(parts, hand, result, penetration=0.0):
+def assert_path_collision_free(parts, hand, result, penetration=0.001):
     """Check an escape path in a fresh world, on its own: densely (no point of the object
     moves more than a quarter of delta between checks), and that it ends out of reach."""
     path = result["path"]
@@ -103,6 +103,17 @@ def test_the_same_cage_without_a_cap_wider_than_the_ball_lets_it_escape_upwards(
     assert result["lift_fraction"] == pytest.approx(result["lift"] / (2 * MPU))
     again = certify_grasp(ball_parts(), hand, MPU, 1, time_limit=BUDGET)  # seeded: the same path
     assert again["path"] == result["path"] and again["lift"] == result["lift"]
+
+
+def test_a_push_along_gravity_finds_the_way_down_through_a_hole_below_the_ball():
+    centres = shell(200, 1.5)
+    centres = centres[centres[:, 2] > -1.5 * np.cos(np.radians(80))]  # a hole of radius 1.48 - 0.3 below
+    hand = (centres, np.full(len(centres), 0.3))
+    result = certify_grasp(ball_parts(), hand, MPU, 5, time_limit=BUDGET)
+    assert result["outcome"] == "escaped" and result["found_by"] == "rollout 0" and result["lift"] == 0.0
+    assert_path_collision_free(ball_parts(), hand, result, penetration=0.001)
+    planned = certify_grasp(ball_parts(), hand, MPU, 5, time_limit=BUDGET, rollout_steps=0)
+    assert planned["found_by"] in ("planner", None) and planned["rollout_steps"] == 0
 
 
 def test_a_ring_round_a_torus_tube_cages_it_and_a_ring_larger_than_the_torus_does_not():
