@@ -154,6 +154,18 @@ def test_two_fingers_closed_round_the_dumbbells_bar_cage_it_and_opened_let_it_go
     assert result["outcome"] == "escaped" and result["lift"] < 1e-9  # it slides out sideways
 
 
+def test_an_open_articulated_hand_beside_the_object_lets_it_go_in_a_fifth_of_a_second():
+    parts = dumbbell()
+    metres_per_unit = 4 * 0.155 / np.pi
+    grasp = synthesize_hand_grasp(parts, "hexapus", np.array([0, 0, 0.12 / 1.05]), np.array([0, 0, 1.0]),
+                                  np.array([1.0, 0, 0]), "S2", metres_per_unit, line_centre=np.zeros(3))
+    beside = dict(grasp, joint_angles=[grasp["preshape"][name] for name in grasp["joint_names"]],
+                  base_position=(np.array(grasp["base_position"]) + [0, 2.5 * metres_per_unit, 0]).tolist())
+    result = certify_grasp(parts, articulated_hand_builder(beside), metres_per_unit, 6, time_limit=BUDGET)
+    assert result["outcome"] == "escaped" and result["search_time"] < 0.2, result["search_time"]
+    assert result["start_clearance"] > 0.5 * metres_per_unit  # nowhere near it
+
+
 def test_bad_options_are_named():
     with pytest.raises(ValueError, match="certify.planner"):
         certify_grasp(ball_parts(), sphere_cage(None), MPU, 1, planner="Dijkstra")
