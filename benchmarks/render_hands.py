@@ -30,6 +30,7 @@ sys.path.insert(0, str(ROOT))
 
 from geocage import physics  # noqa: E402
 from geocage.grasping import load_hand_body, set_joint_angles, synthesize_hand_grasp  # noqa: E402
+from geocage.params import HandOptions  # noqa: E402
 from geocage.hands import HAND_NAMES, load_hand  # noqa: E402
 
 FINGER_LENGTH = 0.155
@@ -115,7 +116,8 @@ def hand_pictures(hand: str, cage: str) -> tuple[np.ndarray, np.ndarray, dict, s
     parts = make()
     grasp = synthesize_hand_grasp(parts, hand, np.array(point), np.array(normal),
                                   np.array(axis), cage, METRES_PER_UNIT, line_centre=np.zeros(3),
-                                  finger_length=FINGER_LENGTH, finger_collisions=True)
+                                  finger_length=FINGER_LENGTH, finger_collisions=True,
+                                  max_opening_deg=HandOptions().max_opening_deg)  # params.yaml's default
     yaw, pitch = CAMERAS[cage]
     closed = dict(zip(grasp["joint_names"], grasp["joint_angles"]))
     return (picture(parts, grasp, before_closing(grasp), METRES_PER_UNIT, yaw, pitch),
