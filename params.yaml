@@ -121,13 +121,14 @@ verify:                   # PyBullet, DIRECT mode
   stop: decided           # stop at the step the verdict is certain (floor touched, or out of the hand's reach) | end: every step, as the paper
 
 certify:                  # can the object leave the fixed, closed hand at all? (escape-path search, OMPL)
-  time_limit: 0.5         # s per grasp for the planner (after the rollouts): "no_escape_found" is evidence of a cage, not a proof
+  max_checks: 10000       # the planner's budget per grasp, in state checks (after the rollouts; deterministic): "no_escape_found" is evidence of a cage, not a proof
+  time_limit: 10.0        # s, a safety cap on one grasp's search (rollouts, planner, energy; a search it stops is marked timed_out)
   planner: RRTConnect     # RRTConnect | RRT | KPIECE1 | BKPIECE1 | LBKPIECE1 | BITstar | AORRTC | PRM
   penetration: 0.001      # m: a state is valid when the object penetrates no hand link deeper (Bullet's contacts sink up to 0.7 mm in the shake test)
   rollout_steps: 240      # before planning: the object pushed by a constant force along 14 directions, no friction, at most this many steps each (0: none)
   rollout_acceleration: 9.81
   resolution: 0.5         # no object point moves more than this fraction of the thinnest link between checks
-  energy_time_limit: 0.25 # s after an escape to lower the escape-energy bound (bisection on a ceiling)
+  energy_checks: 4000     # state checks after an escape to lower the escape-energy bound (bisection on a ceiling)
   energy_tries: 4
   goal_states: 16         # poses out of the hand's reach given to the planner as goals
   inset_margin: true

@@ -1,7 +1,7 @@
 """The caging certificate against its budget and planner, on a subset of the Table I grasps.
 
     python benchmarks/bench_certify.py [--per-group 4] [--budgets 1,2,5,10]
-        [--planners RRTConnect,RRT,KPIECE1,BITstar] [--planner-budget 1] [--jobs 2]
+        [--planners RRTConnect,RRT,KPIECE1,BITstar,AORRTC] [--planner-budget 1] [--jobs 2]
         [--out benchmarks/results/bench_certify.csv]
     python benchmarks/bench_certify.py --cost
 
@@ -9,7 +9,8 @@ Reads the grasps and shake-test results of the default run from the store (run
 ``python pipeline.py --until verify`` first). Per hand and cage it takes up to
 ``--per-group`` grasps whose object the shake test dropped to the floor and as many it held
 (chosen with a fixed seed), and runs :func:`geocage.certify.certify_grasp` on each with
-the default planner at every budget, and with every planner at ``--planner-budget``. Writes
+the default planner at every budget (seconds for the whole search, rollouts included; no
+check budget), and with every planner at ``--planner-budget``. Writes
 one row per (grasp, planner, budget) and prints, per budget and planner, the share of
 floor failures for which an escape was found, the share of held grasps with one, and the
 median search time.
@@ -44,7 +45,8 @@ def run_one(job: dict) -> dict:
 
     grasp = json.loads((Path(job["grasp"]) / "grasp.json").read_text())
     parts = load_parts(Path(job["parts"]) / "parts.npz")
-    options = {**job["certify"], "time_limit": job["budget"], "planner": job["planner"]}
+    # the budget in seconds, as the issue asks (the pipeline's own budget is in state checks)
+    options = {**job["certify"], "time_limit": job["budget"], "max_checks": None, "planner": job["planner"]}
     options.pop("seed")
     result = certify_grasp(parts, hand_from_grasp(grasp), grasp["metres_per_unit"], job["certify"]["seed"], **options)
     return {**job["label"], "shake": job["shake"], "planner": job["planner"], "budget": job["budget"],
@@ -81,7 +83,7 @@ def main() -> None:
     parser.add_argument("--store", default=str(ROOT / "data" / "derived"))
     parser.add_argument("--per-group", type=int, default=4)
     parser.add_argument("--budgets", default="1,2,5,10")
-    parser.add_argument("--planners", default="RRTConnect,RRT,KPIECE1,BITstar")
+    parser.add_argument("--planners", default="RRTConnect,RRT,KPIECE1,BITstar,AORRTC")
     parser.add_argument("--planner-budget", type=float, default=1.0)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--jobs", type=int, default=2)

@@ -98,9 +98,10 @@ def agreement_table(results: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def certificate_markdown(table: pd.DataFrame, time_limit: float | None = None) -> str:
+def certificate_markdown(table: pd.DataFrame, max_checks: int | None = None) -> str:
     """``reports/certificate.md``: the agreement table with its legend."""
-    budget = f" within {time_limit:g} s per grasp" if time_limit is not None else ""
+    budget = (f" (force rollouts, then OMPL within {max_checks:,} state checks per grasp)"
+              if max_checks is not None else "")
     lines = [
         "# Shake test against caging certificate",
         "",

@@ -53,7 +53,7 @@ Proof
 Escape energy
     With gravity along -z, lifting the object's centre by l costs ``l * g`` per kg. A valid
     escape path whose centre rises at most l above the start bounds the escape energy by l.
-    After the first escape, the remaining ``energy_time_limit`` is spent searching under a
+    After the first escape, ``energy_checks`` state checks are spent searching under a
     ceiling (states with c_z - c_z(start) > ceiling are invalid): bisection between 0 and
     the best bound so far, each try with an equal share of the time; each path found lowers
     the bound to its own highest point. (The issue asked for an optimising planner with
@@ -63,11 +63,12 @@ Escape energy
     diameter.
 
 Determinism
-    OMPL's global RNG is seeded from the task's seed before the planner is made, and the
-    goal poses come from a numpy generator of the same seed. A search that ends before its
-    time limit is the same on every run; one that runs into the limit depends on the
-    machine's speed only through how many states it checked (``checks``) and whether it
-    found a path near the end.
+    OMPL's global RNG is seeded from the task's seed before the planner is made, the goal
+    poses come from a numpy generator of the same seed, the rollouts are a fixed number of
+    steps, and every planner run ends after a number of state checks (``max_checks``,
+    ``energy_checks``), not after a time: the certificate is the same on every run and
+    machine. ``time_limit`` only caps a search that would take too long; a search it
+    stops says so (``timed_out``) and is the one exception.
 """
 
 from __future__ import annotations
@@ -341,6 +342,7 @@ class _Search:
         ob, og, ou = self.ob, self.og, self.ou = _ompl()
         self.problem = problem
         self.checks = 0
+        self.timed_out = False
         self.ceiling = math.inf
         rho = problem.radius
         self.outer = (problem.reach + problem.radius) / rho  # goal radius R, in units of rho
@@ -372,8 +374,11 @@ class _Search:
         rotation.x, rotation.y, rotation.z, rotation.w = map(float, orientation)
         return state
 
-    def plan(self, planner: str, time_limit: float, ceiling: float = math.inf) -> tuple[np.ndarray, np.ndarray] | None:
-        """A path of centre positions (N, 3) and orientations (N, 4), or None."""
+    def plan(self, planner: str, max_checks: float, deadline: float,
+             ceiling: float = math.inf) -> tuple[np.ndarray, np.ndarray] | None:
+        """A path of centre positions (N, 3) and orientations (N, 4), or None. The planner
+        stops after ``max_checks`` state checks (deterministic) or at ``deadline``
+        (time.perf_counter(), a safety cap; ``self.timed_out`` says it struck)."""
         ob, og = self.ob, self.og
         self.ceiling = ceiling
         si = ob.SpaceInformation(self.space)
@@ -391,7 +396,15 @@ class _Search:
         solver = getattr(og, planner)(si)
         solver.setProblemDefinition(pdef)
         solver.setup()
-        status = solver.solve(float(time_limit))
+        first = self.checks
+
+        def stop() -> bool:
+            if time.perf_counter() > deadline:
+                self.timed_out = True
+                return True
+            return self.checks - first >= max_checks
+
+        status = solver.solve(ob.PlannerTerminationCondition(stop))
         if not pdef.hasExactSolution() or str(status) != "Exact solution":
             return None
         path = pdef.getSolutionPath()
@@ -400,8 +413,9 @@ class _Search:
 
 
 def certify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_per_unit: float, seed: int, *,
-                  time_limit: float = 0.5, planner: str = "RRTConnect", penetration: float = 0.001,
-                  resolution: float = 0.5, energy_time_limit: float = 0.25, energy_tries: int = 4,
+                  max_checks: int | None = 10000, time_limit: float = 10.0, planner: str = "RRTConnect",
+                  penetration: float = 0.001, resolution: float = 0.5, energy_checks: int = 4000,
+                  energy_tries: int = 4,
                   bounds_factor: float = 1.25, goal_factor: float = 1.05, goal_states: int = 16,
                   rollout_steps: int = 240, rollout_acceleration: float = 9.81,
                   inset_margin: bool = True, density: float = 1000.0) -> dict:
@@ -418,16 +432,21 @@ def certify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_p
         Object units to metres.
     seed : int
         Seeds OMPL's RNG and the goal poses.
+    max_checks : int or None
+        The planner's budget: state checks (deterministic: the same search on every
+        machine). None: only the time limit.
     time_limit : float
-        Seconds for the escape search.
+        Seconds, a cap on the whole search (rollouts, planner, energy). A search it stops
+        (``timed_out``) depends on the machine's speed.
     planner : str
         One of PLANNERS (OMPL geometric planners).
     penetration : float
         Allowed penetration depth, m.
     resolution : float
         delta as a fraction of the thinnest hand link.
-    energy_time_limit, energy_tries : float, int
-        Seconds, and bisection tries, for lowering the escape-energy bound after an escape.
+    energy_checks, energy_tries : int
+        State checks, shared equally by the bisection tries, for lowering the escape-energy
+        bound after an escape.
     bounds_factor, goal_factor : float
         State bounds and goal sphere as multiples of R = reach + rho.
     goal_states : int
@@ -441,7 +460,8 @@ def certify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_p
     -------
     dict (JSON-serialisable)
         ``outcome`` ("escaped" or "no_escape_found"), ``found_by`` ("rollout k": the k-th
-        force rollout, "planner", or None), ``rollout_steps`` (simulated), ``path`` (escaped: ``positions``
+        force rollout, "planner", or None), ``timed_out`` (the time limit, not the check
+        budget, ended a planner run), ``rollout_steps`` (simulated), ``path`` (escaped: ``positions``
         (N, 3) m and ``quaternions`` (N, 4) xyzw of the object's centre of mass, world
         frame, the grasp's pose first), ``path_length`` (m, of the centre), ``lift`` (m, the
         escape-energy bound: the lowest highest rise of the centre over the paths found;
@@ -456,8 +476,11 @@ def certify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_p
     """
     if planner not in PLANNERS:
         raise ValueError(f"certify.planner must be one of {PLANNERS}, got {planner!r}")
-    if not (time_limit > 0 and energy_time_limit >= 0 and energy_tries >= 0 and 0 < resolution <= 1):
-        raise ValueError("time_limit must be > 0, energy_time_limit and energy_tries >= 0, 0 < resolution <= 1")
+    if not (time_limit > 0 and (max_checks is None or max_checks > 0) and energy_checks >= 0
+            and energy_tries >= 0 and 0 < resolution <= 1):
+        raise ValueError("certify: time_limit and max_checks must be > 0, energy_checks and energy_tries >= 0, "
+                         "0 < resolution <= 1")
+    budget = math.inf if max_checks is None else int(max_checks)
     builder = as_hand_builder(hand, 10.0)
     # Bullet keeps contact points within 0.02 object units, as in the shake test (its fixed
     # 0.02 m would be 0.4 units at scale 1: thousands of idle pairs in a closed net)
@@ -483,6 +506,7 @@ def certify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_p
 
         ou.RNG.setSeed(int(seed) % (2 ** 31 - 1) + 1)
         began = time.perf_counter()
+        deadline = began + time_limit
         found, validation_checks, first, found_by, rollout_steps_run = None, 0, None, None, 0
 
         def accept(path) -> bool:
@@ -507,17 +531,17 @@ def certify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_p
                         break
                 p.removeConstraint(rollouts.hold, physicsClientId=client)
             if found is None:
-                path = search.plan(planner, time_limit)
+                path = search.plan(planner, budget, deadline)
                 if path is not None and accept(path):
                     found_by = "planner"
         search_time = time.perf_counter() - began
         checks = search.checks
         began = time.perf_counter()
-        if found is not None and energy_tries > 0 and energy_time_limit > 0 and found[1] > 0:
+        if found is not None and energy_tries > 0 and energy_checks > 0 and found[1] > 0:
             low_bound = 0.0
             for _ in range(energy_tries):
                 ceiling = 0.5 * (low_bound + found[1])
-                path = search.plan(planner, energy_time_limit / energy_tries, ceiling)
+                path = search.plan(planner, energy_checks // energy_tries, deadline, ceiling)
                 ok = False
                 if path is not None:
                     ok, top, count = validate_path(problem, *path, ceiling=ceiling)
@@ -532,6 +556,7 @@ def certify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_p
         energy_time = time.perf_counter() - began
         local = {"center_of_mass": obj.center_of_mass.tolist(), "principal_axes": obj.principal_axes.tolist()}
     result = {"outcome": "escaped" if found else "no_escape_found", "found_by": found_by,
+              "timed_out": bool(search.timed_out),
               "rollout_steps": int(rollout_steps_run), "checks": int(checks),
               "validation_checks": int(validation_checks), "delta": float(delta), "reach": float(reach),
               "object_radius": radius, "start_clearance": float(start_clearance),

@@ -222,7 +222,10 @@ class VerifyParams(_Section):
 
 
 class CertifyParams(_Section):
-    time_limit: float = Field(0.5, gt=0, description="seconds for the planner's escape search of one grasp (OMPL), after the rollouts")
+    max_checks: Union[int, None] = Field(10000, gt=0, description="the planner's budget per grasp, in state checks "
+                                      "(deterministic; null: time_limit only)")
+    time_limit: float = Field(10.0, gt=0, description="seconds: a safety cap on one grasp's search; a search it stops is "
+                              "marked timed_out and depends on the machine's speed")
     planner: Literal["RRTConnect", "RRT", "KPIECE1", "BKPIECE1", "LBKPIECE1", "BITstar", "AORRTC", "PRM"] = Field(
         "RRTConnect", description="OMPL geometric planner (benchmarks/bench_certify.py compares them)")
     penetration: float = Field(0.001, ge=0, description="a state is valid when the object penetrates no hand link "
@@ -232,8 +235,8 @@ class CertifyParams(_Section):
     rollout_acceleration: float = Field(9.81, gt=0, description="the rollouts' constant acceleration, m/s^2")
     resolution: float = Field(0.5, gt=0, le=1, description="no object point moves more than this fraction of the "
                               "thinnest hand link between checked states")
-    energy_time_limit: float = Field(0.25, ge=0, description="seconds, after an escape, for lowering the "
-                                     "escape-energy bound (bisection on a ceiling)")
+    energy_checks: int = Field(4000, ge=0, description="state checks, after an escape, for lowering the "
+                               "escape-energy bound (bisection on a ceiling)")
     energy_tries: int = Field(4, ge=0, description="bisection tries within energy_time_limit")
     goal_states: int = Field(16, ge=1, description="poses out of the hand's reach given to the planner as goals")
     inset_margin: bool = Field(True, description="build the object as verify does")

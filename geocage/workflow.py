@@ -123,7 +123,7 @@ def build_graph(params: Params, base: Path) -> list[Task]:
     tasks.append(Task("aggregate", {}, {**params.aggregate.model_dump(), "objects": list(exp.objects),
                                         "samples": exp.samples, "sigma": params.noise.sigma,  # for the caption
                                         "paper_table_sha256": sha256_file(PAPER_TABLE),
-                                        "certify_time_limit": params.certify.time_limit},
+                                        "certify_budget": params.certify.max_checks},
                       results, context={"paper_table": str(PAPER_TABLE)}))
     return tasks
 

@@ -70,7 +70,7 @@ def run(ctx) -> dict:
     recording.log_text(ctx.rec, "aggregate/table1", "```\n" + text + "\n```")
     agreement = agreement_table(results) if certificates else None
     if agreement is not None:
-        (ctx.out / "certificate.md").write_text(certificate_markdown(agreement, ctx.params.get("certify_time_limit")))
+        (ctx.out / "certificate.md").write_text(certificate_markdown(agreement, ctx.params.get("certify_budget")))
     plots = {"success_by_scale.png": lambda path: plot_success_by_scale(table, path, paper),
              "paper_comparison.png": lambda path: plot_paper_comparison(table, paper, path)}
     if agreement is not None:

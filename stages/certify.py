@@ -5,9 +5,9 @@ and escape-energy bound are documented there): it loads the grasp and the convex
 that verify reads, searches for an escape path, and stores ``certificate.json`` and the
 escape (the object leaving the hand on the ``escape_step`` timeline) in the recording.
 
-``certificate.json`` holds no wall times (they go to meta.json): a search that ends before
-its time limit gives the same bytes on every run; one that runs into it (no escape found)
-differs only in ``checks``, the number of states the planner checked in that time.
+``certificate.json`` holds no wall times (they go to meta.json) and its search ends after a
+number of state checks, so the same task gives the same bytes on every run; only a search
+that the safety cap ``certify.time_limit`` stopped (``timed_out``) depends on the machine.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ from geocage.grasping import articulated_hand_builder, synthesize_hand_grasp
 from test_hands import dumbbell
 
 MPU = 0.05  # metres per object unit
-BUDGET = 0.6  # s: enough for the escapes below, which take a few hundredths
+BUDGET = 10.0  # s: only a cap; the searches end after certify_grasp's default 10,000 state checks
 
 
 def ball_parts(radius=1.0):

@@ -15,7 +15,7 @@ from conftest import run_pipeline, stage_counts, write_params
 from geocage.recording import recording_entities
 from geocage.reports import render_latex_table
 
-SMALL = {"verify": {"motions": 3}, "certify": {"time_limit": 0.5, "energy_time_limit": 0.1}, "decompose": {"max_faces": 2000, "mcts_iterations": 40, "resolution": 1000},
+SMALL = {"verify": {"motions": 3}, "certify": {"max_checks": 3000, "energy_checks": 1000}, "decompose": {"max_faces": 2000, "mcts_iterations": 40, "resolution": 1000},
          "hands": {"S2": ["hexapus"], "S1": ["net"]}}
 HAND = {"S2": "hexapus", "S1": "net"}
 

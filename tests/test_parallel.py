@@ -10,6 +10,7 @@ from conftest import ROOT, run_pipeline, stage_counts, write_params
 from geocage.cache import Store
 
 SMALL = {"hands": {"S2": ["net"], "S1": ["net"]}, "verify": {"motions": 2},
+         "certify": {"max_checks": 2000, "energy_checks": 500, "rollout_steps": 60},
          "decompose": {"max_faces": 2000, "mcts_iterations": 40, "resolution": 1000}}
 
 
@@ -39,8 +40,8 @@ def test_dask_cluster_and_process_pool_give_the_serial_results_byte_for_byte(tmp
                               "--scheduler", cluster.scheduler_address]) == 0
     expected = _artefact_bytes(serial)
     # files per object: load 1, decompose 2; per sample: noise, reconstruct, remesh, scores 1 each, and
-    # synthesize and verify 1 each for both cages
-    assert len([k for k in expected if not k.startswith("aggregate/")]) == 2 * (3 + 2 * (4 + 2 * 2))
+    # synthesize, verify and certify 1 each for both cages
+    assert len([k for k in expected if not k.startswith("aggregate/")]) == 2 * (3 + 2 * (4 + 2 * 3))
     assert _artefact_bytes(pool) == expected
     assert _artefact_bytes(dask) == expected
     results = (tmp_path / "reports-serial" / "results.csv").read_bytes()

@@ -19,8 +19,10 @@ from geocage import cache
 from geocage.meshio import read_ply
 
 # in the order a serial run starts them
-ALL_STAGES = ["load", "decompose", "noise", "reconstruct", "remesh", "scores", "synthesize", "verify", "aggregate"]
+ALL_STAGES = ["load", "decompose", "noise", "reconstruct", "remesh", "scores", "synthesize", "verify", "certify",
+              "aggregate"]
 SMALL = {"hands": {"S2": ["net"], "S1": ["net"]}, "verify": {"motions": 1},
+         "certify": {"max_checks": 2000, "energy_checks": 500, "rollout_steps": 60},
          "decompose": {"max_faces": 2000, "mcts_iterations": 40, "resolution": 1000}}
 
 
