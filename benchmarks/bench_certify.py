@@ -7,12 +7,13 @@
 
 Reads the grasps and shake-test results of the default run from the store (run
 ``python pipeline.py --until verify`` first). Per hand and cage it takes up to
-``--per-group`` grasps whose object the shake test dropped to the floor and as many it held
+``--per-group`` grasps whose object the shake test dropped (to the floor, or below the
+hand's reach for good) and as many it held
 (chosen with a fixed seed), and runs :func:`geocage.certify.certify_grasp` on each with
 the default planner at every budget (seconds for the whole search, rollouts included; no
 check budget), and with every planner at ``--planner-budget``. Writes
 one row per (grasp, planner, budget) and prints, per budget and planner, the share of
-floor failures for which an escape was found, the share of held grasps with one, and the
+dropped grasps for which an escape was found, the share of held grasps with one, and the
 median search time.
 
 ``--cost`` reads every task's wall time (meta.json) of the run from the store and prints
@@ -103,7 +104,9 @@ def main() -> None:
         if store.check(task.stage, task.key) is not None:
             raise SystemExit(f"{task.name} is not in {args.store}: run `python pipeline.py --until verify` first")
         result = json.loads((store.path(task.stage, task.key) / "result.json").read_text())
-        shake = "held" if result["passed"] else ("floor" if result["fell"] else "other")
+        # dropped: on the floor, or below the hand's reach for good (where verify stops)
+        dropped = result["fell"] or result["decided_by"] in ("floor", "reach")
+        shake = "held" if result["passed"] else ("dropped" if dropped else "other")
         if shake == "other":
             continue
         inputs = {name: str(store.path(t.stage, t.key)) for name, t in task.inputs.items()}
