@@ -237,7 +237,7 @@ class CertifyParams(_Section):
                               "thinnest hand link between checked states")
     energy_checks: int = Field(4000, ge=0, description="state checks, after an escape, for lowering the "
                                "escape-energy bound (bisection on a ceiling)")
-    energy_tries: int = Field(4, ge=0, description="bisection tries within energy_time_limit")
+    energy_tries: int = Field(4, ge=0, description="bisection tries sharing energy_checks")
     goal_states: int = Field(16, ge=1, description="poses out of the hand's reach given to the planner as goals")
     inset_margin: bool = Field(True, description="build the object as verify does")
 
