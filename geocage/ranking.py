@@ -62,6 +62,7 @@ RANKINGS = ("holdable", "paper")
 TIE_TOL = 1e-9    # scores this close are tied (then ordered by the next key)
 WIND_TOL = 1e-6   # a closed loop winds around Z when its swept angle is >= 2 pi - WIND_TOL
 TWO_PI = 2.0 * np.pi
+BLOCK_VALUES = 1 << 21  # ring records are made for this many (ring, vertex) pairs at a time
 
 
 # ----------------------------------------------------------------------------- lazy ranking
@@ -152,29 +153,42 @@ class CutParity:
     manifold; callers then test connectivity directly.
 
     vertices count n, faces (m, 3) int64, edges (e, 2) int64 sorted unique (u < w);
-    labels (n,) the mesh's connected components through faces, if already known.
+    labels (n,) the mesh's connected components through faces, and counts (e,) the faces
+    on each edge, if already known.
     """
 
-    def __init__(self, n: int, faces: np.ndarray, edges: np.ndarray, labels: np.ndarray | None = None):
+    def __init__(self, n: int, faces: np.ndarray, edges: np.ndarray, labels: np.ndarray | None = None,
+                 counts: np.ndarray | None = None):
         self.n = n
         self.edges = edges
         self.edge_keys = edges[:, 0] * n + edges[:, 1]
-        self._faces, self._all_edges, self.n_total, self.valid = _capped(n, faces, edges)
+        if counts is not None and len(counts) != len(edges):
+            raise ValueError(f"counts must have one entry per edge ({len(edges)}), got {len(counts)}")
+        self._faces, self._all_edges, self.n_total, self.valid = _capped(n, faces, edges, counts)
+        self._used = np.zeros(self.n_total, dtype=bool)  # vertices in a face of the capped mesh
+        self._used[self._faces.ravel()] = True
+        self._labels = None
+        if labels is not None:  # a cone joins only its own loop's vertices: it takes their label
+            spokes = self._all_edges[len(edges):]
+            self._labels = np.empty(self.n_total, dtype=np.int64)
+            self._labels[:n] = labels
+            self._labels[spokes[:, 1]] = labels[spokes[:, 0]]
         self.generators = 0
         if self.valid:  # E - V - F + 2c = 2g of the capped closed surface (vertices in faces only)
-            used = np.unique(self._faces)
             # capping adds no component: the mesh's own face components (``labels``, (n,), if known) count
-            n_comp = (len(np.unique(labels[used[used < n]])) if labels is not None
+            n_comp = (len(np.unique(labels[self._used[:n]])) if labels is not None
                       else self._components[0])
-            self.generators = int(len(self._all_edges) - len(used) - len(self._faces) + 2 * n_comp)
+            self.generators = int(len(self._all_edges) - int(self._used.sum()) - len(self._faces) + 2 * n_comp)
 
     @cached_property
     def _components(self):
         """Components of the capped mesh's faces: count (vertices in no face left out) and (n_total,) labels."""
-        n_comp, label = connected_components(self._adjacency(), directed=False)
-        isolated = np.setdiff1d(np.arange(self.n_total), np.unique(self._faces))
-        return n_comp - len(isolated), label
+        if self._labels is not None:
+            return len(np.unique(self._labels[self._used])), self._labels
+        n_comp, label = connected_components(self._adjacency, directed=False)
+        return n_comp - int((~self._used).sum()), label
 
+    @cached_property
     def _adjacency(self) -> csr_matrix:
         e = self._all_edges
         return csr_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])),
@@ -184,23 +198,25 @@ class CutParity:
     def _tree(self):
         """Breadth-first spanning forest: parent (n_total,), tree child of each mesh edge
         (-1 off the tree), of every capped edge, and the vertex levels by depth."""
-        adjacency = self._adjacency()
+        adjacency = self._adjacency
         label = self._components[1]
         parent = np.full(self.n_total, -1, dtype=np.int64)
-        for component in np.unique(label):
-            root = int(np.argmax(label == component))
-            visit, pred = breadth_first_order(adjacency, root, directed=False, return_predecessors=True)
+        # one tree per component, rooted at its lowest vertex; vertices in no face stay roots
+        _, roots = np.unique(label, return_index=True)
+        for root in roots[np.diff(adjacency.indptr)[roots] > 0]:
+            visit, pred = breadth_first_order(adjacency, int(root), directed=False, return_predecessors=True)
             parent[visit[1:]] = pred[visit[1:]]
         e = self._all_edges
         child = np.where(parent[e[:, 1]] == e[:, 0], e[:, 1], np.where(parent[e[:, 0]] == e[:, 1], e[:, 0], -1))
-        frontier = parent < 0
-        levels, reached = [], frontier.copy()
-        while not reached.all():
-            frontier = ~reached & reached[np.maximum(parent, 0)] & (parent >= 0)
-            if not frontier.any():
-                break
-            levels.append(np.nonzero(frontier)[0])
-            reached |= frontier
+        # depth by pointer jumping (log of the depth rounds), then the vertices of each depth
+        depth = (parent >= 0).astype(np.int64)
+        up = np.where(parent >= 0, parent, np.arange(self.n_total))
+        while (up != up[up]).any():  # depth[v] counts the edges from v up to up[v]
+            depth += depth[up]
+            up = up[up]
+        order = np.argsort(depth, kind="stable")
+        cuts = np.searchsorted(depth[order], np.arange(1, int(depth.max()) + 2))
+        levels = [order[a:b] for a, b in zip(cuts[:-1], cuts[1:])]
         return parent, child, levels
 
     @cached_property
@@ -291,11 +307,15 @@ class CutParity:
         return side[:, : self.n]
 
 
-def _capped(n: int, faces: np.ndarray, edges: np.ndarray):
+def _capped(n: int, faces: np.ndarray, edges: np.ndarray, counts: np.ndarray | None = None):
     """Faces and edges with a cone over every boundary loop; the mesh's edges come first.
-    Returns faces, edges, vertex count and whether the result is a closed 2-manifold."""
-    pairs = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-    keys, counts = np.unique(pairs[:, 0] * n + pairs[:, 1], return_counts=True)
+    counts (e,): faces on each edge, if known. Returns faces, edges, vertex count and
+    whether the result is a closed 2-manifold."""
+    if counts is None:
+        pairs = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+        keys, counts = np.unique(pairs[:, 0] * n + pairs[:, 1], return_counts=True)
+    else:
+        keys = edges
     if (counts > 2).any() or len(keys) != len(edges):
         return faces, edges, n, False
     boundary = edges[counts == 1]
@@ -329,13 +349,14 @@ def point_in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
 
 def distance_to_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     """Distance of each point to the closed polyline; points (k, 2), polygon (m + 1, 2) -> (k,)."""
-    a, b = polygon[:-1], polygon[1:]
-    ab = b - a
-    length2 = np.maximum((ab ** 2).sum(axis=1), 1e-300)
-    ap = points[:, None, :] - a[None, :, :]
-    t = np.clip((ap * ab[None]).sum(axis=2) / length2, 0.0, 1.0)
-    nearest = a[None] + t[:, :, None] * ab[None]
-    return np.sqrt(((points[:, None, :] - nearest) ** 2).sum(axis=2)).min(axis=1)
+    ax, ay = polygon[:-1, 0], polygon[:-1, 1]
+    abx, aby = polygon[1:, 0] - ax, polygon[1:, 1] - ay
+    length2 = np.maximum(abx * abx + aby * aby, 1e-300)
+    px, py = points[:, :1], points[:, 1:]
+    apx, apy = px - ax, py - ay                                            # (k, m)
+    t = np.clip((apx * abx + apy * aby) / length2, 0.0, 1.0)
+    dx, dy = px - (ax + t * abx), py - (ay + t * aby)
+    return np.sqrt(dx * dx + dy * dy).min(axis=1)
 
 
 def _farthest_outside(points: np.ndarray, radius: np.ndarray, to_ring: float, polygon: np.ndarray,
@@ -378,6 +399,7 @@ class SlipMargins:
         self.e1, self.e2 = frames
         self.topology = topology if topology is not None and topology.valid else None
         n = len(vertices)
+        self._one_component = bool(n) and bool((component == component[0]).all())
         self.edge_keys = edges[:, 0] * n + edges[:, 1]
         self._rings: dict = {}  # ring key -> record (sides, projected points, bound, margin)
         self._ring_of: dict = {}  # centre -> ring key
@@ -416,16 +438,26 @@ class SlipMargins:
         return [self._rings[names[g]] for g in inverse]
 
     def _make(self, reps: np.ndarray, names: list) -> None:
+        """Records of the rings of centres ``reps`` (k,), in blocks of at most BLOCK_VALUES
+        ring-vertex values (the work is (k, n) arrays)."""
+        block = max(1, BLOCK_VALUES // max(len(self.vertices), 1))
+        for start in range(0, len(reps), block):
+            self._make_block(reps[start:start + block], names[start:start + block])
+
+    def _make_block(self, reps: np.ndarray, names: list) -> None:
         sides = self._sides(reps)
-        members = self.component[None, :] == self.component[reps][:, None]        # (k, n)
         k = len(reps)
         frames = np.concatenate([self.e1[reps], self.e2[reps]], axis=0).T          # (3, 2k)
         offset = np.concatenate([np.einsum("ij,ij->i", self.centres[reps], self.e1[reps]),
                                  np.einsum("ij,ij->i", self.centres[reps], self.e2[reps])])
-        flat = self.vertices @ frames - offset                                   # (n, 2k)
-        radius = np.hypot(flat[:, :k].T, flat[:, k:].T)                         # (k, n)
+        flat = np.ascontiguousarray((self.vertices @ frames - offset).T)        # (2k, n): x rows, then y rows
+        radius = np.sqrt(flat[:k] * flat[:k] + flat[k:] * flat[k:])             # (k, n)
         to_ring = self._distance_from_centre(reps)
-        a_side, b_side = members & sides, members & ~sides
+        if self._one_component:
+            a_side, b_side = sides, ~sides
+        else:
+            members = self.component[None, :] == self.component[reps][:, None]    # (k, n)
+            a_side, b_side = members & sides, members & ~sides
         far_a = np.where(a_side, radius, -np.inf).max(axis=1)
         far_b = np.where(b_side, radius, -np.inf).max(axis=1)
         winds = self.paths.swept[reps] >= TWO_PI - WIND_TOL
@@ -434,7 +466,7 @@ class SlipMargins:
         bound = np.where(winds & np.isfinite(far_a) & np.isfinite(far_b),
                          np.maximum(0.0, np.minimum(far_a, far_b) - to_ring), np.inf)
         for i, name in enumerate(names):
-            self._rings[name] = {"p": int(reps[i]), "sides": (a_side[i], b_side[i]), "x": flat[:, i], "y": flat[:, k + i],
+            self._rings[name] = {"p": int(reps[i]), "sides": (a_side[i], b_side[i]), "x": flat[i], "y": flat[k + i],
                                  "radius": radius[i], "to_ring": float(to_ring[i]), "bound": float(bound[i]),
                                  "margin": None}
 

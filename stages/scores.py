@@ -465,7 +465,7 @@ def score_mesh(vertices, faces, radius, geodesic: str = "hops", winding: str = "
     if ranking == "holdable":
         min_ring = min_ring_edges * mean_edge
         if paths.closed.any():
-            parity = rankings.CutParity(n, faces, graph.edges, components[1])
+            parity = rankings.CutParity(n, faces, graph.edges, components[1], edge_faces)
             if parity.valid and parity.generators:
                 # every closed ring: the rule needs it for rings not round Z, the slip margin for the others
                 use = np.repeat(paths.closed, np.diff(paths.ptr))

@@ -257,3 +257,47 @@ def test_cut_parity_counts_generators_without_isolated_vertices():
         parity = ranking.CutParity(len(vertices), faces, graph.edges, known)
         assert parity.valid and parity.generators == 2
         assert parity._homology[1].shape[0] == 2  # the tree-cotree leaves exactly 2g edges
+
+
+def test_cut_parity_from_known_labels_and_counts_builds_the_same_tree():
+    """score_mesh hands CutParity the face components and edge counts it already has: the
+    spanning forest, levels and generators must be those found from scratch, on a mesh
+    with a boundary (capped by cones), two components and a vertex in no face."""
+    cup = trimesh.creation.cylinder(0.3, 1.0, sections=24)
+    keep = cup.face_normals[:, 2] < 0.5  # open at the top: one boundary loop
+    torus = trimesh.creation.torus(0.7, 0.3, major_sections=16, minor_sections=8)
+    torus.apply_translation([3.0, 0.0, 0.0])
+    v1, f1 = _arrays(cup)
+    v2, f2 = _arrays(torus)
+    vertices = np.vstack([v1, v2, [[9.0, 9.0, 9.0]]])
+    faces = np.vstack([f1[keep], f2 + len(v1)])
+    graph = mesh_graph(vertices, faces)
+    n = len(vertices)
+    pairs = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    counts = np.unique(pairs[:, 0] * n + pairs[:, 1], return_counts=True)[1]
+    rows = np.r_[faces[:, 0], faces[:, 0]]
+    labels = connected_components(csr_matrix((np.ones(len(rows)), (rows, np.r_[faces[:, 1], faces[:, 2]])),
+                                             shape=(n, n)), directed=False)[1]
+    scratch = ranking.CutParity(n, faces, graph.edges)
+    known = ranking.CutParity(n, faces, graph.edges, labels, counts)
+    assert scratch.valid and known.valid and scratch.generators == known.generators == 2
+    assert scratch._components[0] == known._components[0] == 2
+    for a, b in zip(scratch._tree[:2], known._tree[:2]):
+        assert np.array_equal(a, b)
+    assert [level.tolist() for level in scratch._tree[2]] == [level.tolist() for level in known._tree[2]]
+    with pytest.raises(ValueError, match="counts must have one entry per edge"):
+        ranking.CutParity(n, faces, graph.edges, labels, counts[:-1])
+
+
+def test_ring_records_made_in_blocks_equal_one_block(monkeypatch):
+    """SlipMargins makes its ring records in blocks (bounded memory on large meshes): the
+    margins, bounds and rankings do not depend on the block size."""
+    vertices, faces = dumbbell()
+    whole = score_mesh(vertices, faces, 0.5)
+    monkeypatch.setattr(ranking, "BLOCK_VALUES", 3 * len(vertices))  # three rings per block
+    blocked = score_mesh(vertices, faces, 0.5)
+    closed = np.nonzero(whole._paths.closed)[0]
+    assert len(closed) > 10
+    assert np.array_equal(whole._margins.upper_bounds(closed), blocked._margins.upper_bounds(closed))
+    assert np.array_equal(whole._margins(closed), blocked._margins(closed))
+    assert np.array_equal(whole.best_circle(5), blocked.best_circle(5))
