@@ -1,11 +1,14 @@
 """Time stages.scores.score_mesh on the remeshed bunny, beside a naive reference and the code before.
 
-    python benchmarks/bench_scores.py [--runs 7] [--large 20000] [--no-naive] [--baseline COMMIT]
+    python benchmarks/bench_scores.py [--runs 21] [--large-runs 5] [--large 20000] [--no-naive] [--baseline COMMIT]
 
 The Stanford bunny shipped with pymeshlab, normalised to bounding-sphere radius 1 and
 remeshed with gpytoolbox.remesh_botsch to ~1,000 and ~20,000 vertices. score_mesh
 (default geodesic="hops", winding="endpoints") is timed at r = pi / s for s in
-(1, 3, 4, 8) on the small mesh and s = 8 on the large one (median of --runs). The naive
+(1, 3, 4, 8) on the small mesh and s = 8 on the large one: --runs rounds, each calling
+every variant once in a rotating order (a slow spell of a shared machine then falls on
+all variants alike); the median and the minimum of each are reported, and the ratios of
+both to the baseline (the minimum is the least disturbed estimate of the cost). The naive
 reference is what a first implementation would do: one networkx Dijkstra per vertex
 and Python loops over each ball's faces; it is run once per scale on the small mesh,
 checked against score_mesh (``ranking="paper", hop_distance="edges"``, the same
@@ -24,8 +27,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -190,9 +191,29 @@ def timed(function, runs: int) -> tuple[float, float, float, object]:
     return float(np.median(wall)), float(np.min(wall)), float(np.median(cpu)), result
 
 
+def interleaved(variants: dict, arguments: tuple, runs: int) -> dict:
+    """Median wall, min wall and median CPU seconds of each variant over ``runs`` rounds;
+    each round calls every variant once, in a rotating order, so that a slow spell of a
+    shared machine falls on all variants alike."""
+    names = list(variants)
+    for name in names:
+        variants[name](*arguments)  # warm-up (imports, caches)
+    wall = {name: [] for name in names}
+    cpu = {name: [] for name in names}
+    for round_ in range(runs):
+        for name in names[round_ % len(names):] + names[:round_ % len(names)]:
+            start, start_cpu = time.perf_counter(), time.process_time()
+            variants[name](*arguments)
+            wall[name].append(time.perf_counter() - start)
+            cpu[name].append(time.process_time() - start_cpu)
+    return {name: (float(np.median(wall[name])), float(np.min(wall[name])), float(np.median(cpu[name])))
+            for name in names}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=7, help="timed calls per case (median reported)")
+    parser.add_argument("--runs", type=int, default=21, help="rounds per case (median and minimum reported)")
+    parser.add_argument("--large-runs", type=int, default=5, help="rounds on the large mesh")
     parser.add_argument("--small", type=int, default=1000, help="vertices of the small remesh")
     parser.add_argument("--large", type=int, default=20000, help="vertices of the large remesh (0 = skip)")
     parser.add_argument("--no-naive", action="store_true", help="skip the naive reference")
@@ -220,18 +241,15 @@ def main(argv=None) -> int:
     if baseline is not None:
         variants = {"baseline": lambda v, f, r: (baseline(v, f, r),), **variants}
     rows = []
-    print(f"{'mesh':<12} {'n':>6} {'s':>3} " + " ".join(f"{name:>16}" for name in variants)
+    print(f"{'mesh':<12} {'n':>6} {'s':>3} " + " ".join(f"{name:>30}" for name in variants)
           + f" {'target':>7} {'naive s':>8}")
     cases = [("bunny-small", s) for s in SCALES_SMALL] + ([("bunny-large", SCALE_LARGE)] if args.large else [])
     for name, scale in cases:
         vertices, faces = meshes[name]
         radius = np.pi / scale
         target = TARGET_SMALL_S if name == "bunny-small" else TARGET_LARGE_S
-        times = {}
-        for variant, function in variants.items():
-            function(vertices, faces, radius)  # warm-up (imports, caches)
-            median, best, cpu, _ = timed(lambda: function(vertices, faces, radius), args.runs)
-            times[variant] = (median, best, cpu)
+        runs = args.runs if name == "bunny-small" else args.large_runs
+        times = interleaved(variants, (vertices, faces, radius), runs)
         naive_s, agree = None, None
         if name == "bunny-small" and not args.no_naive:
             reference = score_mesh(vertices, faces, radius, ranking="paper", hop_distance="edges")
@@ -240,25 +258,26 @@ def main(argv=None) -> int:
                      float(np.mean(np.abs(winding - reference.winding) < 1e-9)))
         result = score_mesh(vertices, faces, radius)
         for variant, (median, best, cpu) in times.items():
-            base = times.get("baseline", (None,))[0]
+            base, base_min = times.get("baseline", (None, None))[:2]
             rows.append({
                 "mesh": name, "vertices": len(vertices), "faces": len(faces), "scale": scale, "radius": radius,
-                "variant": variant, "mean_ball_size": float(result.ball_sizes.mean()), "runs": args.runs,
+                "variant": variant, "mean_ball_size": float(result.ball_sizes.mean()), "runs": runs,
                 "median_s": median, "min_s": best, "cpu_median_s": cpu,
-                "ratio_to_baseline": (median / base) if base else None, "target_s": target,
+                "ratio_to_baseline": (median / base) if base else None,
+                "min_ratio_to_baseline": (best / base_min) if base_min else None, "target_s": target,
                 "meets_target": median < target, "naive_s": naive_s,
                 "speedup_vs_naive": (naive_s / median) if naive_s else None,
                 "naive_max_sphere_diff": agree[0] if agree else None,
                 "naive_winding_agree_fraction": agree[1] if agree else None,
                 "load_average": load_average(), "machine": machine(),
             })
-        base = times.get("baseline", (None,))[0]
+        base, base_min = times.get("baseline", (None, None))[:2]
         cells = []
-        for variant, (median, _, _) in times.items():
-            ratio = f" ({median / base:.2f}x)" if base and variant != "baseline" else ""
-            cells.append(f"{median * 1e3:>7.1f} ms{ratio:>8}")
+        for variant, (median, best, _) in times.items():
+            ratio = f" ({median / base:.2f}x, min {best / base_min:.2f}x)" if base and variant != "baseline" else ""
+            cells.append(f"{median * 1e3:>7.1f} ms{ratio:>20}")
         naive_text = f"{naive_s:8.2f}" if naive_s else f"{'-':>8}"
-        print(f"{name:<12} {len(vertices):>6} {scale:>3} " + " ".join(f"{c:>16}" for c in cells)
+        print(f"{name:<12} {len(vertices):>6} {scale:>3} " + " ".join(f"{c:>30}" for c in cells)
               + f" {target * 1e3:>5.0f}ms {naive_text}"
               + (f"  naive: max|dS| {agree[0]:.1e}, W equal on {agree[1]:.1%}" if agree else ""))
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
