@@ -11,16 +11,15 @@ with a message that names the file and the dotted key (``noise.sigma``).
 from __future__ import annotations
 
 import copy
-import re
 from pathlib import Path
 from typing import Literal, Union
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from geocage.objects import MESH_SUFFIXES, NAME_PATTERN, DiscoveryError, discover
+
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
-NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9_\-]{0,63}$")
-MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off")
 
 
 class ParamsError(ValueError):
@@ -37,12 +36,14 @@ class ObjectSpec(_Section):
     normalize: Literal["bounding_sphere", "none"] = Field(
         "bounding_sphere", description="bounding_sphere: centre of the minimal bounding sphere at 0, radius 1")
     rotate: tuple[float, float, float] = Field(
-        (0.0, 0.0, 0.0), description="rotation (degrees about x, then y, then z) applied before normalising")
+        (0.0, 0.0, 0.0), strict=False, description="rotation (degrees about x, then y, then z) applied before normalising")
 
 
 class Experiment(_Section):
     name: str = Field("table1", description="experiment name: recording ids and report titles derive from it")
-    objects: list[str] = Field(description="object names (keys of the objects: section) to run")
+    objects: Union[list[str], Literal["all"]] = Field(
+        description="object names (keys of the objects: section) to run, or all: every object of objects: "
+        "and objects_dir")
     scales: Union[list[float], dict[str, list[float]]] = Field(
         description="scales s (ball radius r = pi / s), one list for all objects or object name -> list")
     samples: int = Field(10, ge=1, description="K, the number of noisy meshes per object")
@@ -50,7 +51,9 @@ class Experiment(_Section):
 
     @field_validator("objects")
     @classmethod
-    def _objects_unique(cls, value: list[str]) -> list[str]:
+    def _objects_unique(cls, value):
+        if value == "all":
+            return value
         if not value:
             raise ValueError("must name at least one object")
         if len(set(value)) != len(value):
@@ -248,7 +251,11 @@ class AggregateParams(_Section):
 
 class Params(_Section):
     experiment: Experiment
-    objects: dict[str, ObjectSpec]
+    objects_dir: Union[str, list[str], None] = Field(
+        None, description="a folder (its mesh files) or glob, or a list of them, relative to the params file or "
+        "pkg:PACKAGE/...: each file becomes an object named by its slugged file stem; an objects: entry of that "
+        "name (without path) overrides its settings")
+    objects: dict[str, ObjectSpec] = {}
     load: LoadParams = LoadParams()
     noise: NoiseParams = NoiseParams()
     reconstruct: ReconstructParams = ReconstructParams()
@@ -353,13 +360,50 @@ def load_params(path: Path | str, overrides: list[str] = ()) -> tuple[Params, Pa
         keys, value = parse_override(text)
         _apply_override(data, keys, value, text)
         overridden[".".join(keys)] = text
+    base = path.resolve().parent
+    _discover_objects(data, base, path)
     try:
         params = Params.model_validate(data)
     except ValidationError as exc:
         raise ParamsError(_format_validation_error(exc, str(path), overridden)) from None
-    base = path.resolve().parent
     _check_objects(params, base, path)
     return params, base
+
+
+def _discover_objects(data: dict, base: Path, source: Path) -> None:
+    """Add the objects of ``objects_dir`` to ``data["objects"]`` (an entry of the same name
+    keeps its settings and takes the discovered path unless it has its own), and expand
+    ``experiment.objects: all``: the objects in the order listed, discovered ones after,
+    by name. Mutates ``data`` (the raw params, before validation)."""
+    objects = data.get("objects")
+    if objects is None:
+        objects = data["objects"] = {}
+    if not isinstance(objects, dict):
+        return  # validation reports it
+    patterns = data.get("objects_dir")
+    if patterns is not None:
+        if not (isinstance(patterns, str) or (isinstance(patterns, list) and all(isinstance(p, str) for p in patterns))):
+            raise ParamsError(f"{source}: objects_dir must be a folder or glob, or a list of them (got {patterns!r})")
+        try:
+            found = discover(patterns, base)
+        except DiscoveryError as exc:
+            raise ParamsError(f"{source}: {exc}") from None
+        for name, file in found.items():
+            entry = objects.get(name)
+            if entry is None:
+                objects[name] = {"path": file}
+            elif isinstance(entry, dict) and "path" not in entry:
+                objects[name] = {"path": file, **entry}
+    for name, entry in objects.items():
+        if isinstance(entry, dict) and "path" not in entry:
+            hint = (f"objects_dir has no mesh of that name (found: {', '.join(found) or 'none'})"
+                    if patterns is not None else "and there is no objects_dir to find it in")
+            raise ParamsError(f"{source}: objects.{name} has no path, {hint}")
+    experiment = data.get("experiment")
+    if isinstance(experiment, dict) and experiment.get("objects") == "all":
+        if not objects:
+            raise ParamsError(f"{source}: experiment.objects is all, but objects: and objects_dir name no object")
+        experiment["objects"] = list(objects)
 
 
 def _check_objects(params: Params, base: Path, source: Path) -> None:

@@ -154,7 +154,9 @@ def test_open_surface_gets_a_warning_naming_it(tmp_path, capsys):
     open_box.export(path)
     params = write_params(tmp_path, ["openbox"], object_specs={"openbox": {"path": str(path)}})
     assert run_pipeline(params, tmp_path / "derived", "--until", "load") == 0
-    assert f"{path}: not a closed manifold surface" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"{path.name}: closed its holes (6 boundary edges) with new faces" in err
+    assert "not a closed manifold surface" not in err  # it is one now
 
 
 def test_recordings_hold_the_stage_entities_and_merge_per_object(tmp_path):

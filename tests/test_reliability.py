@@ -55,8 +55,8 @@ def test_non_manifold_and_multi_component_meshes_are_warned_and_still_reconstruc
     params = write_params(tmp_path, ["fin", "two"], object_specs=specs)
     assert run_pipeline(params, tmp_path / "derived", "--until", "remesh") == 0
     err = capsys.readouterr().err
-    assert f"{specs['fin']['path']}: not a closed manifold surface (2 boundary edges, 1 non-manifold edges)" in err
-    assert f"{specs['two']['path']}: has 2 connected components" in err
+    assert "fin.ply: not a closed manifold surface (2 boundary edges, 1 non-manifold edges)" in err
+    assert "two.ply: has 2 connected components" in err
 
 
 def test_a_mesh_100_times_larger_is_normalised_to_the_same_object(tmp_path):
