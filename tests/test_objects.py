@@ -151,3 +151,25 @@ def test_awkward_meshes_reach_the_scores_with_a_warning_for_each_repair(tmp_path
         assert meta["summary"]["vertices"] > 100
     for meta in metas:  # no folder of this machine in an artefact
         assert str(tmp_path) not in json.dumps(meta)
+
+
+def test_units_matter_only_without_normalising(tmp_path, capsys):
+    """Millimetres give the same object once normalised; with normalize: none a mesh far from
+    unit size is warned about, because ball radii are then in the file's units."""
+    folder = tmp_path / "mm"
+    folder.mkdir()
+    ball = trimesh.creation.icosphere(2)
+    trimesh.Trimesh(ball.vertices * 120.0, ball.faces, process=False).export(folder / "ball_mm.ply")
+    ball.export(folder / "ball_m.ply")
+    data = {"experiment": {"name": "units", "objects": "all", "scales": [1], "samples": 1, "seed": 7},
+            "objects_dir": "mm"}
+    assert run_pipeline(_params(tmp_path, data), tmp_path / "derived", "--until", "load") == 0
+    assert "file units" not in capsys.readouterr().err
+    meshes = {json.loads((p / "meta.json").read_text())["label"]["object"]: trimesh.load(p / "mesh.ply")
+              for p in (tmp_path / "derived" / "load").iterdir() if (p / "meta.json").is_file()}
+    assert np.allclose(meshes["ball_mm"].vertices, meshes["ball_m"].vertices)
+    data["objects"] = {"ball_mm": {"normalize": "none"}}
+    assert run_pipeline(_params(tmp_path, data), tmp_path / "derived", "--until", "load") == 0
+    err = capsys.readouterr().err
+    assert "ball_mm.ply: not normalised (normalize: none) and 120 file units from the origin" in err
+    assert "ball_m.ply" not in err
