@@ -149,3 +149,31 @@ def close_holes(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np
     f = np.asarray(mesh.face_matrix(), dtype=np.int64)
     after = topology(v, f).boundary_edges
     return v, f, {"closed_boundary_edges": int(before - after), "open_boundary_edges": int(after)}
+
+
+def join_components(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The union of the surface's closed components (manifold3d), so that pieces which
+    overlap or touch (a convex decomposition saved as one file, a model built of parts)
+    become one solid without faces inside it; vertices (n, 3), faces (m, 3) in and out,
+    and ``{"joined_components": int, "components_after_join": int}``. Only when there are
+    several components, every one is closed and some overlap or touch; else the mesh
+    comes back unchanged."""
+    import trimesh
+
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    labels = trimesh.graph.connected_component_labels(mesh.face_adjacency, node_count=len(faces))
+    count = int(labels.max()) + 1 if len(labels) else 0
+    unchanged = {"joined_components": 0, "components_after_join": count}
+    if count < 2:
+        return vertices, faces, unchanged
+    pieces = [trimesh.Trimesh(vertices, faces[labels == label], process=False) for label in range(count)]
+    if not all(piece.is_watertight and piece.is_winding_consistent for piece in pieces):
+        return vertices, faces, unchanged
+    union = trimesh.boolean.union(pieces, engine="manifold")
+    if union is None or not len(union.faces) or not union.is_watertight:
+        return vertices, faces, unchanged
+    after = len(trimesh.graph.connected_components(union.face_adjacency, nodes=np.arange(len(union.faces))))
+    if after == count:  # nothing overlapped: keep the pieces as they were
+        return vertices, faces, unchanged
+    return (np.asarray(union.vertices, dtype=np.float64), np.asarray(union.faces, dtype=np.int64),
+            {"joined_components": count, "components_after_join": int(after)})

@@ -8,8 +8,9 @@ file's own unit (millimetres, metres) does not matter.
 Meshes as people have them are accepted, each repair with a warning that says what was
 done: vertices split at texture (UV) seams are welded by position, zero-area and
 duplicate faces dropped, inconsistent face winding made consistent, inside-out parts
-turned outward and holes closed (geocage/objects.py); several components are kept (the
-reconstruction of each noisy sample keeps its largest part).
+turned outward, holes closed, and closed components that overlap joined into their union
+(geocage/objects.py); components that stay apart are kept (the reconstruction of each
+noisy sample keeps its largest part).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import trimesh
 
 from geocage import recording
 from geocage.meshio import load_user_mesh, topology, write_ply
-from geocage.objects import close_holes, repair_orientation
+from geocage.objects import close_holes, join_components, repair_orientation
 
 SOURCES = ("geocage/meshio.py", "geocage/objects.py")
 LIBRARIES = ("trimesh",)
@@ -71,6 +72,11 @@ def run(ctx) -> dict:
     if holes["closed_boundary_edges"]:
         ctx.warn(f"{path}: closed its holes ({holes['closed_boundary_edges']} boundary edges) with new faces, "
                  "so that the object is a solid")
+    vertices, faces, joined = join_components(vertices, faces)
+    repairs.update(joined)
+    if joined["joined_components"]:
+        ctx.warn(f"{path}: joined its {joined['joined_components']} closed components into their union "
+                 f"({joined['components_after_join']} solid(s) left), so that no faces lie inside the object")
     topo = topology(vertices, faces)
     if not topo.closed_manifold:
         ctx.warn(f"{path}: not a closed manifold surface ({topo.boundary_edges} boundary edges, "

@@ -173,3 +173,20 @@ def test_units_matter_only_without_normalising(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "ball_mm.ply: not normalised (normalize: none) and 120 file units from the origin" in err
     assert "ball_m.ply" not in err
+
+
+def test_overlapping_closed_components_are_joined_into_their_union():
+    from geocage.objects import join_components
+
+    a = trimesh.creation.icosphere(2)
+    b = trimesh.creation.icosphere(2).apply_translation([1.2, 0, 0])      # overlaps a
+    c = trimesh.creation.box(extents=[0.2, 0.2, 0.2]).apply_translation([5.0, 0, 0])  # apart
+    mesh = trimesh.util.concatenate([a, b, c])
+    v, f, done = join_components(np.asarray(mesh.vertices), np.asarray(mesh.faces, dtype=np.int64))
+    assert done == {"joined_components": 3, "components_after_join": 2}
+    union = trimesh.Trimesh(v, f, process=False)
+    assert union.is_watertight
+    assert union.volume < a.volume + b.volume + c.volume - 0.1                # the overlap counted once
+    apart = trimesh.util.concatenate([a, c])
+    v2, f2, nothing = join_components(np.asarray(apart.vertices), np.asarray(apart.faces, dtype=np.int64))
+    assert nothing == {"joined_components": 0, "components_after_join": 2} and np.array_equal(f2, apart.faces)
