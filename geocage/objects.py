@@ -172,6 +172,12 @@ def join_components(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray
     union = trimesh.boolean.union(pieces, engine="manifold")
     if union is None or not len(union.faces) or not union.is_watertight:
         return vertices, faces, unchanged
+    # slivers of zero area (from nearly coplanar pieces) have no normal to carry: drop them
+    # and close the cracks they leave
+    union.update_faces(union.nondegenerate_faces(height=1e-10 * float(np.ptp(union.vertices, axis=0).max())))
+    union.remove_unreferenced_vertices()
+    if not union.is_watertight:
+        trimesh.repair.fill_holes(union)
     after = len(trimesh.graph.connected_components(union.face_adjacency, nodes=np.arange(len(union.faces))))
     if after == count:  # nothing overlapped: keep the pieces as they were
         return vertices, faces, unchanged
