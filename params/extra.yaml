@@ -28,8 +28,9 @@ objects:
     path: pkg:pymeshlab/tests/sample_meshes/bunny.obj
   torus:
     path: pkg:pybullet_data/torus/torus_textured.obj
-  teddy:                  # 15 overlapping convex pieces (a V-HACD decomposition)
-    path: pkg:pybullet_data/teddy2_VHACD_CHs.obj
+  # teddy2_VHACD_CHs.obj (15 overlapping convex pieces) is left out: load joins them into
+  # 4 solids with cracks, and at scale 4 no sphere of its S1 net can be placed outside it
+  # (synthesize fails for 4 of 5 samples); see the README
   random_000:             # random compound shapes
     path: pkg:pybullet_data/random_urdfs/000/000.obj
   random_001:
