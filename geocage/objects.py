@@ -40,10 +40,11 @@ def slug(stem: str) -> str:
     return re.sub(r"[^a-z0-9]+", "_", stem.lower()).strip("_")[:64].rstrip("_")
 
 
-def _package_root(package: str, pattern: str) -> Path:
+def package_root(package: str) -> Path | None:
+    """The folder of an installed package (what ``pkg:PACKAGE/...`` paths start from), or None."""
     found = importlib.util.find_spec(package)
     if found is None or not found.submodule_search_locations:
-        raise DiscoveryError(f"objects_dir: package {package!r} of {pattern!r} is not installed")
+        return None
     return Path(list(found.submodule_search_locations)[0])
 
 
@@ -58,7 +59,9 @@ def discover(patterns: str | list[str], base: Path) -> dict[str, str]:
     for pattern in [patterns] if isinstance(patterns, str) else list(patterns):
         if pattern.startswith("pkg:"):
             package, _, rel = pattern[4:].partition("/")
-            root = _package_root(package, pattern)
+            root = package_root(package)
+            if root is None:
+                raise DiscoveryError(f"objects_dir: package {package!r} of {pattern!r} is not installed")
             target = root / rel
         else:
             root = None

@@ -17,7 +17,7 @@ from typing import Literal, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from geocage.objects import MESH_SUFFIXES, NAME_PATTERN, DiscoveryError, discover
+from geocage.objects import MESH_SUFFIXES, NAME_PATTERN, DiscoveryError, discover, package_root
 
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
 
@@ -287,12 +287,10 @@ def resolve_mesh_path(spec_path: str, base: Path) -> Path:
     """
     if spec_path.startswith("pkg:"):
         package, _, rel = spec_path[4:].partition("/")
-        import importlib.util
-
-        found = importlib.util.find_spec(package)
-        if found is None or not found.submodule_search_locations:
+        root = package_root(package)
+        if root is None:
             raise ParamsError(f"package {package!r} of {spec_path!r} is not installed")
-        return Path(list(found.submodule_search_locations)[0]) / rel
+        return root / rel
     path = Path(spec_path)
     return path if path.is_absolute() else (base / path)
 

@@ -313,10 +313,8 @@ def _capped(n: int, faces: np.ndarray, edges: np.ndarray, counts: np.ndarray | N
     whether the result is a closed 2-manifold."""
     if counts is None:
         pairs = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-        keys, counts = np.unique(pairs[:, 0] * n + pairs[:, 1], return_counts=True)
-    else:
-        keys = edges
-    if (counts > 2).any() or len(keys) != len(edges):
+        counts = np.unique(pairs[:, 0] * n + pairs[:, 1], return_counts=True)[1]
+    if (counts > 2).any() or len(counts) != len(edges):
         return faces, edges, n, False
     boundary = edges[counts == 1]
     if not len(boundary):
