@@ -495,7 +495,7 @@ def certify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_p
         reference = np.asarray(built.reference_position, dtype=np.float64)
         reach = hand_reach(client, built.body_id, reference)
         if not math.isfinite(reach):
-            raise ValueError("the hand has a joint that is neither revolute nor fixed: no bound on its reach")
+            raise ValueError("the hand has a joint that is neither revolute, prismatic nor fixed: no bound on its reach")
         delta = resolution * min(thinnest_link(client, built.body_id), radius)
         problem = Problem(client, obj.body_id, built.body_id, start_position, start_orientation, reference,
                           radius, reach, delta, float(penetration))

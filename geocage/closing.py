@@ -131,9 +131,14 @@ def _distance(client: int, hand: int, obj: int, start: float, links: list | None
 
 
 def _moves_closing(spec: HandSpec, joint) -> bool:
-    """Whether a closing joint lies between the palm and this joint (then its link can be moved away)."""
-    chain = spec.finger_joints(joint.finger)
-    return any(other.closes for other in chain[:chain.index(joint)])
+    """Whether a closing joint lies between the palm and this joint, or drives it or one of
+    those by a coupling (then its link can be moved away)."""
+    def driven(other) -> bool:
+        leader = spec.couplings.get(other.name, (None, 0))[0]
+        return other.closes or (leader is not None and spec.joint(leader).closes)
+
+    return any(driven(other) for other in spec.ancestors(joint.name)) or (
+        joint.name in spec.couplings and spec.joint(spec.couplings[joint.name][0]).closes)
 
 
 # ----------------------------------------------------------------- approach
@@ -210,7 +215,7 @@ def _open_fingers(client, hand, obj, spec, indices, angles, fingers, joint_step,
         before = min(link_distances(client, hand, obj, 4 * finger_clearance + 1e-3).get(link, np.inf)
                      for link in links)
         done = False
-        for joint in spec.closing_joints(finger)[:1]:  # the proximal joint: a folded-back tip cannot close
+        for joint in spec.driving_joints(finger)[:1]:  # the proximal joint: a folded-back tip cannot close
             lower = max(joint.lower, start[joint.name] - max_opening)
             if angles[joint.name] <= lower + 1e-9:
                 continue
@@ -239,13 +244,9 @@ def autoclose(client: int, hand: int, obj: int, spec: HandSpec, indices: dict, a
         raise ValueError(f"autoclose mode must be one of {AUTOCLOSES}, got {mode!r}")
     tracing.set_phase("autoclose")
     closing = {finger: spec.closing_joints(finger) for finger in spec.fingers}
-    chain = {finger: [indices[joint.name] for joint in spec.finger_joints(finger)] for finger in spec.fingers}
-    # links a joint moves: its own and those of the finger's later joints
-    moved = {}
-    for finger in spec.fingers:
-        names = [joint.name for joint in spec.finger_joints(finger)]
-        for start, name in enumerate(names):
-            moved[name] = chain[finger][start:]
+    # links a joint moves: its own, those below it and those of the followers it drives
+    moved = {joint.name: [indices[name] for name in spec.moved_joints(joint.name)]
+             for finger in spec.fingers for joint in spec.finger_joints(finger)}
     finger_of_link = {indices[joint.name]: joint.finger for joint in spec.joints}
     reach = {joint.name: chain_reach(spec, joint.name, finger_length) for joint in spec.joints}
     if mode == "staged":

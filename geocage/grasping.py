@@ -77,8 +77,9 @@ def load_hand_body(client: int, spec: HandSpec, finger_length: float, *,
     flags = p.URDF_USE_INERTIA_FROM_FILE
     if finger_collisions:
         flags |= p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS
-    urdf = hand_urdf(spec, finger_length, total_mass=spec.mass if total_mass is None else total_mass)
     with tempfile.TemporaryDirectory(prefix="geocage_hand_") as folder:
+        urdf = hand_urdf(spec, finger_length, total_mass=spec.mass if total_mass is None else total_mass,
+                         folder=folder)
         path = os.path.join(folder, f"{spec.name}.urdf")
         with open(path, "w") as handle:
             handle.write(urdf)
@@ -347,7 +348,7 @@ def _finger_status(client: int, hand: int, obj: int, spec: HandSpec, indices: di
         nearest = min(distances.get(link, np.inf) for link in links)
         gap = min(gaps.get(link, np.inf) for link in links)
         at_limit = all(angles[joint.name] >= joint.upper - 1e-9
-                       for joint in spec.closing_joints(finger))
+                       for joint in spec.driving_joints(finger))
         status[finger] = {"touching": bool(nearest <= threshold * (1 + 1e-6)),
                           "at_limit": bool(at_limit),
                           "min_distance": float(nearest) if np.isfinite(nearest) else None}
@@ -420,7 +421,9 @@ def articulated_hand_builder(grasp: dict, finger_length: float | None = None, *,
         # so the links get mass_ratio x the object's mass whatever the hand's own
         hand_mass = mass_ratio * context.object_mass
         if motors == "spec":
-            forces = [spec.joint(name).max_torque for name in names]
+            # a prismatic joint's value is in F_l (its axis has length F_l): force x F_l
+            forces = [spec.joint(name).max_torque * (finger_length if spec.joint(name).kind == "prismatic" else 1.0)
+                      for name in names]
         else:
             forces = [torque_factor * (hand_mass + context.object_mass) * GRAVITY * finger_length] * len(names)
         body, indices = load_hand_body(client, spec, finger_length, position=position,

@@ -189,7 +189,13 @@ class JointSpec:
     width: float
     thickness: float
     colour: tuple
-    max_torque: float = 0.0  # N m, the motor's limit (revolute joints)
+    max_torque: float = 0.0  # N m (N for a prismatic joint), the motor's limit
+    child: str = ""  # the child link's name; "" = "<name>_link" (link-list hands)
+
+    @property
+    def link(self) -> str:
+        """Name of the link this joint moves."""
+        return self.child or f"{self.name}_link"
 
 
 @dataclass(frozen=True)
@@ -201,13 +207,14 @@ class HandSpec:
     description: str
     sources: tuple
     cages: tuple
-    palm: PalmFile
+    palm: Optional[PalmFile]  # None for a URDF hand
     fingers: tuple  # finger names in file order
     joints: tuple  # JointSpec, URDF order (a finger's segments root to tip)
     couplings: dict  # follower -> (leader, multiplier)
     preshapes: dict  # cage -> {revolute joint name: angle (rad)}, followers included
     mass: float = 1.0  # kg, the whole hand
     approach: Optional[str] = None  # overrides synthesize.hand.approach
+    model: object = None  # geocage.urdf_hands.UrdfModel for a hand from a URDF, else None
 
     def joint(self, name: str) -> JointSpec:
         for joint in self.joints:
@@ -222,10 +229,55 @@ class HandSpec:
         """The joints autoclose moves, proximal first."""
         return [joint for joint in self.finger_joints(finger) if joint.closes]
 
+    def ancestors(self, name: str) -> list[JointSpec]:
+        """The joints between the palm and this joint, palm first."""
+        by_link = {joint.link: joint for joint in self.joints}
+        out = []
+        parent = by_link.get(self.joint(name).parent)
+        while parent is not None:
+            out.append(parent)
+            parent = by_link.get(parent.parent)
+        return out[::-1]
+
+    def moved_joints(self, name: str) -> list[str]:
+        """The joints whose links move when this joint moves: its own, every joint below it,
+        and (for a coupling leader) each follower with the joints below that; own first."""
+        out: list[str] = []
+
+        def add(start: str) -> None:
+            stack = [start]
+            while stack:
+                current = stack.pop(0)
+                if current in out:
+                    continue
+                out.append(current)
+                link = self.joint(current).link
+                stack[:0] = [joint.name for joint in self.joints if joint.parent == link]
+
+        add(name)
+        for follower, (leader, _) in self.couplings.items():
+            if leader == name:
+                add(follower)
+        return out
+
+    def driving_joints(self, finger: str) -> list[JointSpec]:
+        """The joints that close a finger: its own closing joints, or (a finger that only
+        follows, as a parallel gripper's second jaw) the closing leaders of its joints."""
+        own = self.closing_joints(finger)
+        if own:
+            return own
+        leaders = []
+        for joint in self.finger_joints(finger):
+            leader = self.couplings.get(joint.name, (None, 0))[0]
+            if leader is not None and self.joint(leader).closes and leader not in [j.name for j in leaders]:
+                leaders.append(self.joint(leader))
+        return leaders
+
     @property
     def revolute_joints(self) -> list[str]:
-        """Every revolute URDF joint (coupling followers included), URDF order."""
-        return [joint.name for joint in self.joints if joint.kind == "revolute"]
+        """Every joint that moves (revolute, or prismatic in a URDF hand; coupling followers
+        included), URDF order."""
+        return [joint.name for joint in self.joints if joint.kind != "fixed"]
 
     @property
     def dof(self) -> int:
@@ -329,7 +381,12 @@ def load_hand(name: str, *, folder: Path | str | None = None) -> HandSpec:
     """
     folder = HANDS_DIR if folder is None else Path(folder)
     path = folder / f"{name}.yaml"
-    data = _resolve_extends(path, _read_yaml(path))
+    data = _read_yaml(path)
+    if "urdf" in data:
+        from geocage.urdf_hands import load_urdf_hand
+
+        return load_urdf_hand(path, data)
+    data = _resolve_extends(path, data)
     try:
         hand = HandFile.model_validate(data)
     except ValidationError as error:
@@ -467,7 +524,7 @@ def _link_xml(name: str, geometry: str, origin: np.ndarray, mass: float,
 
 
 def hand_urdf(spec: HandSpec, finger_length: float, *, total_mass: float = 1.0,
-              effort: float = 1000.0, velocity: float = 10.0) -> str:
+              effort: float = 1000.0, velocity: float = 10.0, folder: Path | str | None = None) -> str:
     """URDF text of a hand scaled to ``finger_length`` metres.
 
     Parameters
@@ -482,6 +539,10 @@ def hand_urdf(spec: HandSpec, finger_length: float, *, total_mass: float = 1.0,
         The URDF joint limits' effort (N m) and velocity (rad/s); PyBullet uses them
         only as defaults, the hand builder sets its own motor forces.
 
+    folder : path, optional
+        Where a URDF hand's convex parts are written as OBJ files (required for one; see
+        geocage.urdf_hands.model_urdf).
+
     The base link is ``palm``; each segment is a link ``<joint>_link``. Coupled
     joints carry a ``<mimic>`` tag for other tools (PyBullet ignores it).
     """
@@ -489,6 +550,12 @@ def hand_urdf(spec: HandSpec, finger_length: float, *, total_mass: float = 1.0,
         raise ValueError(f"finger_length must be > 0, got {finger_length}")
     if total_mass <= 0:
         raise ValueError(f"total_mass must be > 0, got {total_mass}")
+    if spec.model is not None:
+        from geocage.urdf_hands import model_urdf
+
+        if folder is None:
+            raise ValueError(f"hand {spec.name!r} comes from a URDF: hand_urdf needs a folder for its meshes")
+        return model_urdf(spec, finger_length, total_mass, Path(folder))
     scale = float(finger_length)
     palm = spec.palm
     thickness = palm.thickness * scale
@@ -513,7 +580,7 @@ def hand_urdf(spec: HandSpec, finger_length: float, *, total_mass: float = 1.0,
              _link_xml("palm", palm_geometry, np.array([0.0, 0.0, -0.5 * thickness]),
                        masses[0], palm_inertia, palm.colour or (0.35, 0.35, 0.4, 1.0))]
     for joint, size, mass in zip(spec.joints, sizes, masses[1:]):
-        link = f"{joint.name}_link"
+        link = joint.link
         parts.append(_link_xml(link, f'<box size="{_vec(size)}"/>',
                                np.array([0.5 * size[0], 0.0, 0.0]), mass,
                                _box_inertia(mass, size), joint.colour))
@@ -540,6 +607,8 @@ def chain_reach(spec: HandSpec, joint_name: str, finger_length: float) -> float:
     segments it moves (its own and all distal ones): a rotation by dq moves no point of
     them by more than ``reach * |dq|``.
     """
+    if spec.model is not None:
+        return spec.model.reach.get(joint_name, 0.0) * finger_length  # 0 for a fixed joint
     finger = spec.joint(joint_name).finger
     chain = spec.finger_joints(finger)
     start = [joint.name for joint in chain].index(joint_name)

@@ -131,7 +131,7 @@ class Scene(NamedTuple):
 def hand_reach(client: int, body: int, centre: np.ndarray) -> float:
     """Bound (m) on the distance from ``centre`` of any point of the hand's collision
     geometry, in any configuration of its joints; ``inf`` if a joint is not revolute,
-    continuous or fixed.
+    continuous, prismatic (with finite limits) or fixed.
 
     The base is rigid with ``centre``; a link's frame origin lies on its joint's axis,
     at a fixed place in the parent's frame, so along a chain the bound is the distance
@@ -145,13 +145,19 @@ def hand_reach(client: int, body: int, centre: np.ndarray) -> float:
     origins: dict[int, np.ndarray] = {-1: centre}
     for link in range(p.getNumJoints(body, physicsClientId=client)):
         info = p.getJointInfo(body, link, physicsClientId=client)
-        if info[2] not in (p.JOINT_REVOLUTE, p.JOINT_FIXED):
+        if info[2] not in (p.JOINT_REVOLUTE, p.JOINT_FIXED, p.JOINT_PRISMATIC):
             return float("inf")
         parent = info[16]
         origin = np.asarray(p.getLinkState(body, link, physicsClientId=client)[4])
         origins[link] = origin
+        # a prismatic joint moves its link's origin along its axis within its limits
+        travel = (float(np.linalg.norm(info[13])) * (info[9] - info[8]) if info[2] == p.JOINT_PRISMATIC
+                  else 0.0)
+        if not np.isfinite(travel):
+            return float("inf")
         # links come after their parents in PyBullet's order
-        origin_reach[link] = origin_reach.get(parent, 0.0) + float(np.linalg.norm(origin - origins[parent]))
+        origin_reach[link] = (origin_reach.get(parent, 0.0) + float(np.linalg.norm(origin - origins[parent]))
+                              + travel)
         low, high = p.getAABB(body, link, physicsClientId=client)
         reach = max(reach, origin_reach[link] + _corner_distance(low, high, origin))
     return float(reach)

@@ -1,0 +1,158 @@
+"""Hands from URDF files (geocage.urdf_hands): loading, errors, and closing around a bar.
+
+What the spec says is read back from PyBullet (joint kinds, limits, link names), and
+closing is measured again in a fresh world built from the returned grasp alone."""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as p
+import pytest
+import yaml
+
+from geocage import physics
+from geocage.closing import set_closing
+from geocage.grasping import link_distances, load_hand_body, set_joint_angles, synthesize_hand_grasp
+from geocage.hands import HANDS_DIR, HandSpecError, load_hand
+from test_hands import FINGER_LENGTH, METRES_PER_UNIT, PENETRATION_TOLERANCE, dumbbell
+
+GRIPPERS = ("pr2_gripper", "panda_hand", "xarm_gripper")
+# (moving URDF joints, of which closing, followers, kinds)
+EXPECTED = {"pr2_gripper": (2, 2, 0, {"revolute"}), "panda_hand": (2, 1, 1, {"prismatic"}),
+            "xarm_gripper": (6, 1, 5, {"revolute"})}
+
+
+@pytest.fixture(autouse=True)
+def hand_cache(tmp_path_factory, monkeypatch):
+    """Convex parts go to one cache for the whole test session, never into data/derived."""
+    monkeypatch.setenv("GEOCAGE_HAND_CACHE", str(tmp_path_factory.getbasetemp() / "hand_parts"))
+
+
+@pytest.mark.parametrize("name", GRIPPERS)
+def test_urdf_hand_loads_with_its_joints_limits_and_couplings(name):
+    spec = load_hand(name)
+    moving, closing, followers, kinds = EXPECTED[name]
+    assert len(spec.revolute_joints) == moving and len(spec.couplings) == followers
+    assert sum(joint.closes for joint in spec.joints) == closing
+    assert {spec.joint(n).kind for n in spec.revolute_joints} == kinds
+    assert spec.fingers == ("left", "right") and spec.palm is None
+    with physics.simulation(gravity=0.0) as client:
+        body, indices = load_hand_body(client, spec, FINGER_LENGTH, position=np.zeros(3),
+                                       orientation=np.array([0.0, 0.0, 0.0, 1.0]), fixed_base=True)
+        for joint in spec.joints:  # names, kinds and limits survive the URDF round trip
+            info = p.getJointInfo(body, indices[joint.name], physicsClientId=client)
+            assert info[12].decode() == joint.link
+            kind = {p.JOINT_REVOLUTE: "revolute", p.JOINT_PRISMATIC: "prismatic", p.JOINT_FIXED: "fixed"}[info[2]]
+            assert kind == joint.kind
+            if joint.kind != "fixed":
+                assert (info[8], info[9]) == pytest.approx((joint.lower, joint.upper), abs=1e-9)
+        # every closing joint closes towards its upper limit (the URDF's sign folded in):
+        # the fingertips come together along the hand's x
+        def tips_apart(value):
+            angles = {j.name: getattr(j, value) for j in spec.joints if j.closes}
+            full = dict(spec.preshapes["S1"])
+            full.update(angles)
+            set_closing(client, body, spec, indices, full, list(angles))
+            boxes = {finger: np.array([p.getAABB(body, indices[j.name], physicsClientId=client)
+                                       for j in spec.finger_joints(finger)]) for finger in spec.fingers}
+            centres = {finger: box.mean(axis=(0, 1)) for finger, box in boxes.items()}
+            reach = min(box[:, 1, 2].max() for box in boxes.values())
+            return abs(centres["left"][0] - centres["right"][0]), reach
+
+        opened, reach = tips_apart("lower")
+        closed, _ = tips_apart("upper")
+        assert closed < 0.5 * opened
+        assert reach > 0.3 * FINGER_LENGTH  # each finger reaches out in front of the palm (+z)
+    for follower, (leader, multiplier) in spec.couplings.items():
+        assert spec.joint(leader).closes and multiplier in (1.0, -1.0)
+        # the follower's preshape is the leader's times the multiplier
+        assert spec.preshapes["S1"][follower] == pytest.approx(multiplier * spec.preshapes["S1"][leader])
+
+
+def test_a_coupled_follower_moves_with_its_leader():
+    spec = load_hand("xarm_gripper")
+    with physics.simulation(gravity=0.0) as client:
+        body, indices = load_hand_body(client, spec, FINGER_LENGTH, position=np.zeros(3),
+                                       orientation=np.array([0.0, 0.0, 0.0, 1.0]), fixed_base=True)
+        angles = dict(spec.preshapes["S1"])
+        angles["drive_joint"] = 0.4
+        set_closing(client, body, spec, indices, angles, ["drive_joint"])
+        for follower in spec.couplings:
+            assert p.getJointState(body, indices[follower], physicsClientId=client)[0] == pytest.approx(0.4)
+    # the drive joint moves all six links, so its reach bounds all of them
+    assert set(spec.moved_joints("drive_joint")) == set(spec.revolute_joints)
+
+
+@pytest.mark.parametrize("name", GRIPPERS)
+def test_each_gripper_closes_around_a_bar(name):
+    """S1 on the dumbbells' bar at scale 4: both fingers end touching the bar, nothing inside it."""
+    parts = dumbbell()
+    metres_per_unit = 4 * METRES_PER_UNIT
+    grasp = synthesize_hand_grasp(parts, name, np.array([0.0, 0.0, 0.12 / 1.05]), np.array([0.0, 0.0, 1.0]),
+                                  np.array([1.0, 0.0, 0.0]), "S1", metres_per_unit, line_centre=np.zeros(3),
+                                  finger_collisions=True)
+    assert grasp["approach_reached"]
+    assert all(finger["touching"] for finger in grasp["fingers"].values()), grasp["fingers"]
+    spec = load_hand(name)
+    angles = dict(zip(grasp["joint_names"], grasp["joint_angles"]))
+    for joint in spec.joints:
+        if joint.closes:  # closed from the open preshape, not beyond the limit
+            assert spec.preshapes["S1"][joint.name] < angles[joint.name] <= joint.upper + 1e-12
+    with physics.simulation() as client:
+        obj = physics.create_convex_body(client, parts, metres_per_unit=metres_per_unit, density=1000.0,
+                                         friction=1.0)
+        body, indices = load_hand_body(client, spec, FINGER_LENGTH, position=np.array(grasp["base_position"]),
+                                       orientation=np.array(grasp["base_orientation"]), fixed_base=True)
+        set_joint_angles(client, body, indices, angles)
+        distances = link_distances(client, body, obj.body_id, 4 * FINGER_LENGTH)
+    assert min(distances.values()) > -PENETRATION_TOLERANCE
+    threshold = 0.01 * FINGER_LENGTH
+    for finger in spec.fingers:
+        assert min(distances.get(indices[j.name], np.inf) for j in spec.finger_joints(finger)) <= threshold + 1e-6
+
+
+# ------------------------------------------------------------------ bad specs
+
+
+def _spec(tmp_path, urdf_text=None, changes=(), name="mine"):
+    data = yaml.safe_load((HANDS_DIR / "panda_hand.yaml").read_text())
+    data["name"] = name
+    if urdf_text is not None:
+        (tmp_path / "hand.urdf").write_text(urdf_text)
+        data["urdf"] = "hand.urdf"
+    data.update(changes)
+    (tmp_path / f"{name}.yaml").write_text(yaml.safe_dump(data))
+    return tmp_path
+
+
+URDF = """<?xml version="1.0"?>
+<robot name="t">
+  <link name="base"><collision><geometry><box size="0.05 0.05 0.02"/></geometry></collision></link>
+  <joint name="slide" type="prismatic"><parent link="base"/><child link="jaw"/><axis xyz="1 0 0"/>{limit}</joint>
+  <link name="jaw"><collision><geometry>{jaw}</geometry></collision></link>
+</robot>
+"""
+
+
+@pytest.mark.parametrize("changes, urdf, key, message", [
+    ({"closing": {"panda_finger_joint9": -1}}, None, "closing.panda_finger_joint9", "is not a joint below"),
+    ({"root_link": "panda_palm"}, None, "root_link", "has no link 'panda_palm'"),
+    ({"fingers": {"left": ["panda_finger_joint1"], "right": ["panda_finger_joint1"]}}, None, "fingers.right",
+     "is already on finger"),
+    ({"preshapes": {"S2": {"panda_finger_joint1": 0.5}, "S1": {}}}, None, "preshapes.S2.panda_finger_joint1",
+     "outside the joint's limits"),
+    ({"urdf": "pkg:pybullet_data/no_such_hand.urdf"}, None, "urdf", "no such file"),
+    ({"root_link": "base", "fingers": {"left": ["slide"]}, "closing": {"slide": 1}, "couplings": [],
+      "preshapes": {"S2": {}, "S1": {}}, "joint_effort": {"slide": 5}},
+     URDF.format(limit="", jaw='<box size="0.01 0.01 0.05"/>'), "closing.slide", "with <limit lower upper>"),
+    ({"root_link": "base", "fingers": {"left": ["slide"]}, "closing": {"slide": 1}, "couplings": [],
+      "preshapes": {"S2": {}, "S1": {}}, "joint_effort": {"slide": 5}},
+     URDF.format(limit='<limit lower="0" upper="0.04"/>', jaw='<mesh filename="missing_jaw.stl"/>'),
+     "link 'jaw' collision 0", "mesh file 'missing_jaw.stl' not found"),
+])
+def test_a_bad_urdf_hand_spec_names_the_file_and_the_key(tmp_path, changes, urdf, key, message):
+    folder = _spec(tmp_path, urdf, changes)
+    with pytest.raises(HandSpecError) as error:
+        load_hand("mine", folder=folder)
+    text = str(error.value)
+    assert str(folder / "mine.yaml") in text and key in text and message in text, text
