@@ -309,6 +309,36 @@ def apply_couplings(spec: HandSpec, angles: dict) -> dict:
 # --------------------------------------------------------------------- loading
 
 
+def available_hands(folder: Path | str | None = None) -> list[str]:
+    """Names of the hand files in ``folder`` (default data/hands), sorted."""
+    return sorted(path.stem for path in Path(HANDS_DIR if folder is None else folder).glob("*.yaml"))
+
+
+def hand_digest(name: str, *, folder: Path | str | None = None) -> str:
+    """sha256 of what a hand is made from: its file (and the file it extends), and for a URDF
+    hand the URDF and its meshes. Part of the cache key of every task that uses the hand."""
+    import hashlib
+
+    folder = HANDS_DIR if folder is None else Path(folder)
+    path = folder / f"{name}.yaml"
+    digest = hashlib.sha256()
+    data = _read_yaml(path)
+    digest.update(path.read_bytes())
+    seen = {path}
+    while isinstance(data.get("extends"), str):
+        path = path.parent / f"{data['extends']}.yaml"
+        if path in seen:
+            break
+        seen.add(path)
+        digest.update(path.read_bytes())
+        data = _read_yaml(path)
+    if "urdf" in data:
+        from geocage.urdf_hands import file_digest
+
+        digest.update(file_digest(folder / f"{name}.yaml", data).encode())
+    return digest.hexdigest()
+
+
 # parsed hand files by (path, text): verify and synthesize load the same few hands for every task
 _PARSED: dict[tuple[str, str], object] = {}
 

@@ -129,7 +129,6 @@ class ScoresParams(_Section):
 HAND_NAMES = ("net", "hexapus", "two_finger", "schunk_sdh", "anthropomorphic")
 PAPER_HANDS = {"S2": ["net", "hexapus", "schunk_sdh", "anthropomorphic"],
                "S1": ["net", "two_finger", "schunk_sdh", "anthropomorphic"]}
-HandName = Literal["net", "hexapus", "two_finger", "schunk_sdh", "anthropomorphic"]
 
 
 class DecomposeParams(_Section):
@@ -155,8 +154,22 @@ class SimulationParams(_Section):
 
 
 class HandsParams(_Section):
-    S2: list[HandName] = Field(PAPER_HANDS["S2"], description="hands tried for sphere cages (paper: Table I)")
-    S1: list[HandName] = Field(PAPER_HANDS["S1"], description="hands tried for circle cages (paper: Table I)")
+    S2: list[str] = Field(PAPER_HANDS["S2"], description="hands tried for sphere cages (paper: Table I): 'net' "
+                          "or the name of a hand file in data/hands/ (a link list or a URDF, geocage/hands.py)")
+    S1: list[str] = Field(PAPER_HANDS["S1"], description="hands tried for circle cages (paper: Table I)")
+
+    @field_validator("S2", "S1")
+    @classmethod
+    def _hand_files(cls, names: list[str]) -> list[str]:
+        from geocage.hands import HANDS_DIR, available_hands
+
+        for name in names:
+            if name != "net" and not (HANDS_DIR / f"{name}.yaml").is_file():
+                raise ValueError(f"no hand {name!r}: not 'net' and no file {HANDS_DIR / (name + '.yaml')}; "
+                                 f"hands are {['net'] + available_hands()}")
+        if len(set(names)) != len(names):
+            raise ValueError(f"a hand is listed twice: {names}")
+        return names
 
 
 class HandOptions(_Section):

@@ -15,11 +15,14 @@ import numpy as np
 import pandas as pd
 
 CAGES = ("S2", "S1")
-HAND_ORDER = ("net", "hexapus", "two_finger", "schunk_sdh", "anthropomorphic")  # the paper's column order
+# the paper's column order, then the URDF grippers of data/hands (other hands: by name, after these)
+HAND_ORDER = ("net", "hexapus", "two_finger", "schunk_sdh", "anthropomorphic", "pr2_gripper", "panda_hand",
+              "xarm_gripper")
 HAND_TITLES = {"net": "Net of points", "hexapus": "Hexapus hand", "two_finger": "2-finger hand",
-               "schunk_sdh": "Schunk hand", "anthropomorphic": "Anthropomorphic hand"}
+               "schunk_sdh": "Schunk hand", "anthropomorphic": "Anthropomorphic hand",
+               "pr2_gripper": "PR2 gripper", "panda_hand": "Panda hand", "xarm_gripper": "xArm gripper"}
 SHORT_TITLES = {"net": "Net", "hexapus": "Hexapus", "two_finger": "2-finger", "schunk_sdh": "SDH",
-                "anthropomorphic": "Anthr."}
+                "anthropomorphic": "Anthr.", "pr2_gripper": "PR2", "panda_hand": "Panda", "xarm_gripper": "xArm"}
 RESULT_COLUMNS = ["object", "scale", "sample", "hand", "cage", "sphere_score_pi", "winding_pi",
                   "winding_paper_pi", "total_curvature_pi", "sphere_vertex", "circle_vertex", "genus", "passed",
                   "fell", "final_distance", "displacement", "contact_steps", "steps", "decided_by",
@@ -247,9 +250,11 @@ def _pyplot():
 
 
 HAND_COLOURS = {"net": "#4d4d4d", "hexapus": "#1b9e77", "two_finger": "#1b9e77", "schunk_sdh": "#d95f02",
-                "anthropomorphic": "#7570b3"}
+                "anthropomorphic": "#7570b3", "pr2_gripper": "#e7298a", "panda_hand": "#66a61e",
+                "xarm_gripper": "#a6761d"}
 PAPER_LABEL = "paper (hollow marker beside ours)"
-HAND_MARKERS = {"net": "o", "hexapus": "s", "two_finger": "s", "schunk_sdh": "D", "anthropomorphic": "^"}
+HAND_MARKERS = {"net": "o", "hexapus": "s", "two_finger": "s", "schunk_sdh": "D", "anthropomorphic": "^",
+                "pr2_gripper": "v", "panda_hand": "P", "xarm_gripper": "X"}
 
 
 def plot_success_by_scale(table: pd.DataFrame, path, paper: pd.DataFrame | None = None) -> None:

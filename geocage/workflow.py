@@ -78,10 +78,28 @@ def derive_seed(*parts) -> int:
     return int(hashlib.sha256(canonical_json(list(parts)).encode()).hexdigest()[:8], 16)
 
 
+def _hand_digests(params: Params) -> dict[str, str]:
+    """Load every articulated hand the experiment names (so a bad hand file fails before any
+    work, naming the file and the key) and return what its grasps' cache keys hold of it."""
+    from geocage.hands import hand_digest, load_hand
+
+    digests = {}
+    for cage in ("S2", "S1"):
+        for hand in getattr(params.hands, cage):
+            if hand == "net":
+                continue
+            spec = load_hand(hand)
+            if cage not in spec.cages:
+                raise ValueError(f"hands.{cage}: hand {hand!r} ({spec.path}) serves cages {list(spec.cages)} only")
+            digests[hand] = hand_digest(hand)
+    return digests
+
+
 def build_graph(params: Params, base: Path) -> list[Task]:
     """All tasks of the experiment, inputs before the tasks that read them."""
     exp = params.experiment
     tasks: list[Task] = []
+    hand_keys = _hand_digests(params)
     for obj in exp.objects:
         spec = params.objects[obj]
         mesh_file = resolve_mesh_path(spec.path, base)
@@ -108,7 +126,8 @@ def build_graph(params: Params, base: Path) -> list[Task]:
                     for hand in getattr(params.hands, cage):
                         label = {"object": obj, "sample": k, "scale": s, "hand": hand, "cage": cage}
                         synth = Task("synthesize", label,
-                                     {**params.synthesize.model_dump(), **params.simulation.model_dump()},
+                                     {**params.synthesize.model_dump(), **params.simulation.model_dump(),
+                                      **({"hand_sha256": hand_keys[hand]} if hand in hand_keys else {})},
                                      {"scores": scores, "mesh": remesh, "original": load, "parts": decompose})
                         verify = Task("verify", label,
                                       {**params.verify.model_dump(),

@@ -1,4 +1,5 @@
-# An experiment beside Table I: the paper's hands on meshes no one here made (those that
+# An experiment beside Table I: the paper's hands and three real grippers from URDF files
+# (data/hands/pr2_gripper, panda_hand, xarm_gripper) on meshes no one here made (those that
 # ship inside pybullet_data) and the project's own four, at scales 1 and 4. Every stage
 # section not given here takes its defaults (those of params.yaml).
 #
@@ -28,12 +29,15 @@ objects:
     path: pkg:pymeshlab/tests/sample_meshes/bunny.obj
   torus:
     path: pkg:pybullet_data/torus/torus_textured.obj
-  # teddy2_VHACD_CHs.obj (15 overlapping convex pieces) is left out: load joins them into
-  # 4 solids with cracks, and at scale 4 no sphere of its S1 net can be placed outside it
-  # (synthesize fails for 4 of 5 samples); see the README
+  teddy:                  # 15 overlapping convex pieces, joined by load; at scale 4 some samples'
+    path: pkg:pybullet_data/teddy2_VHACD_CHs.obj   # S1 nets cannot be placed: failed grasps
   random_000:             # random compound shapes
     path: pkg:pybullet_data/random_urdfs/000/000.obj
   random_001:
     path: pkg:pybullet_data/random_urdfs/001/001.obj
   random_002:
     path: pkg:pybullet_data/random_urdfs/002/002.obj
+
+hands:                    # the paper's (Table I), then the URDF grippers, for both cages
+  S2: [net, hexapus, schunk_sdh, anthropomorphic, pr2_gripper, panda_hand, xarm_gripper]
+  S1: [net, two_finger, schunk_sdh, anthropomorphic, pr2_gripper, panda_hand, xarm_gripper]

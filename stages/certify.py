@@ -35,6 +35,17 @@ def run(ctx) -> dict:
     parts = load_parts(ctx.inputs["parts"] / "parts.npz")
     mpu = grasp["metres_per_unit"]
     hand = hand_from_grasp(grasp)
+    if grasp["hand"] == "net" and len(hand[0]) == 0:
+        # a net that could not be placed (synthesize): nothing holds the object, it escapes by
+        # falling, with no lift; stored as a certificate so the row counts as a failure
+        record = {**{k: ctx.label[k] for k in RESULT_LABELS}, "seed": ctx.params["seed"], "outcome": "escaped",
+                  "found_by": "no hand (the net could not be placed)", "lift": 0.0, "lift_fraction": 0.0,
+                  "checks": 0, "path": None}
+        with open(ctx.out / "certificate.json", "w") as handle:
+            json.dump(record, handle, indent=1, sort_keys=True)
+        recording.log_text(ctx.rec, f"{ctx.entity}/result", "outcome: **escaped**: no hand, the net could not "
+                           "be placed outside the object")
+        return {"outcome": "escaped", "lift": 0.0, "checks": 0, "search_time": 0.0, "energy_time": 0.0}
     options = {k: v for k, v in ctx.params.items() if k != "seed"}
     result = certify_grasp(parts, hand, mpu, ctx.params["seed"], **options)
     timing = {"search_time": result.pop("search_time"), "energy_time": result.pop("energy_time")}

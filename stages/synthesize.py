@@ -475,11 +475,16 @@ def run(ctx) -> dict:
         centres, radii = net_of_points(
             original_v, original_f, noisy_v[support], sphere_radius=params["net_sphere_radius"] * edge,
             offset=params["net_offset"] * edge, clearance=params["net_clearance"] * edge, parts=parts)
-        if len(centres) == 0:
-            raise RuntimeError(f"no sphere of the {cage} net could be placed outside the object")
-        grasp.update({"base_position": np.mean(centres, axis=0).tolist(), "base_orientation": [0, 0, 0, 1],
+        # a net none of whose spheres lies outside the object is no hand at all: the grasp is
+        # kept (empty), verify drops the object and certify lets it go, so it counts as a failure
+        placed = len(centres) > 0
+        if not placed:
+            ctx.warn(f"no sphere of the {cage} net could be placed outside the object: an empty hand, "
+                     f"counted as a failed grasp")
+        grasp.update({"base_position": (np.mean(centres, axis=0) if placed else points[0]).tolist(),
+                      "base_orientation": [0, 0, 0, 1],
                       "spheres": {"centres": centres.tolist(), "radii": radii.tolist()},
-                      "support_vertices": int(len(support))})
+                      "support_vertices": int(len(support)), "placed": bool(placed)})
         summary = {"spheres": int(len(centres)), "support_vertices": int(len(support))}
     else:
         from geocage.grasping import synthesize_hand_grasp

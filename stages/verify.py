@@ -24,6 +24,8 @@ def hand_of(grasp: dict, params: dict):
     """What verify_grasp takes as ``hand`` for a grasp artefact."""
     if grasp["hand"] == "net":
         spheres = grasp["spheres"]
+        if not spheres["centres"]:  # a net that could not be placed: no hand, the object falls
+            return None
         return np.asarray(spheres["centres"], dtype=np.float64), np.asarray(spheres["radii"], dtype=np.float64)
     from geocage.grasping import articulated_hand_builder
 
@@ -54,12 +56,16 @@ def run(ctx) -> dict:
     index = [rr.TimeColumn("sim_step", sequence=steps)]
     ctx.rec.send_columns(f"{base}/object", indexes=index, columns=rr.Transform3D.columns(
         translation=timeline["object_position"], quaternion=timeline["object_quaternion"]))
-    ctx.rec.send_columns(f"{base}/hand", indexes=index, columns=rr.Transform3D.columns(
-        translation=timeline["hand_position"], quaternion=timeline["hand_quaternion"]))
+    if len(timeline["hand_position"]) == len(steps):
+        ctx.rec.send_columns(f"{base}/hand", indexes=index, columns=rr.Transform3D.columns(
+            translation=timeline["hand_position"], quaternion=timeline["hand_quaternion"]))
+    else:  # no hand (a net that could not be placed): one fixed reference frame
+        ctx.rec.log(f"{base}/hand", rr.Transform3D(translation=timeline["hand_position"][0],
+                                                   quaternion=timeline["hand_quaternion"][0]), static=True)
     offsets = np.cumsum([0] + [len(v) for v, _ in parts])[:-1]  # one mesh: one chunk per task, not per part
     recording.log_mesh(ctx.rec, f"{base}/object/parts", np.concatenate([v for v, _ in parts]) * mpu,
                        np.concatenate([f + o for (_, f), o in zip(parts, offsets)]), color=(170, 170, 190))
-    if grasp["hand"] == "net":
+    if grasp["hand"] == "net" and grasp["spheres"]["centres"]:
         centres, radii = hand_of(grasp, ctx.params)
         start = timeline["hand_position"][0]
         from scipy.spatial.transform import Rotation

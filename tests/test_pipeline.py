@@ -112,8 +112,7 @@ def test_damaged_artefact_is_detected_and_recomputed(tmp_path, capsys):
     ("experiment.scales=[1,-2]", "experiment.scales"),
     ("experiment.objects=[cup,teapot]", "'teapot', which is not in objects"),
     ("objects.cup.path=nowhere/cup.ply", "objects.cup.path: mesh file"),
-    ("hands.S2=[net,robot]", "hands.S2.1: Input should be 'net', 'hexapus', 'two_finger', 'schunk_sdh' or "
-                             "'anthropomorphic'"),
+    ("hands.S2=[net,robot]", "hands.S2: Value error, no hand 'robot': not 'net' and no file"),
     ("verify.friction=-1", "verify.friction: Input should be greater than or equal to 0"),
     ("scores.geodesic=exact", "scores.geodesic: Input should be 'hops', 'edges' or 'heat'"),
 ])

@@ -156,3 +156,66 @@ def test_a_bad_urdf_hand_spec_names_the_file_and_the_key(tmp_path, changes, urdf
         load_hand("mine", folder=folder)
     text = str(error.value)
     assert str(folder / "mine.yaml") in text and key in text and message in text, text
+
+
+# ------------------------------------------------------------------ a net that cannot be placed
+
+
+def test_a_net_that_could_not_be_placed_counts_as_a_failed_grasp(tmp_path):
+    """synthesize keeps an empty net (no sphere outside the object) instead of failing the run;
+    verify then has no hand (the object falls) and certify lets it escape with no lift."""
+    import json
+
+    from geocage import recording
+    from geocage.params import CertifyParams, VerifyParams
+    from geocage.parts import save_parts
+    from geocage.workflow import StageContext
+    from stages import certify, verify
+
+    (tmp_path / "grasp").mkdir()
+    (tmp_path / "parts").mkdir()
+    save_parts(tmp_path / "parts" / "parts.npz", dumbbell())
+    grasp = {"hand": "net", "cage": "S1", "metres_per_unit": METRES_PER_UNIT, "finger_length": FINGER_LENGTH,
+             "spheres": {"centres": [], "radii": []}, "placed": False, "base_position": [0, 0, 0],
+             "base_orientation": [0, 0, 0, 1]}
+    (tmp_path / "grasp" / "grasp.json").write_text(json.dumps(grasp))
+    label = {"object": "dumbbells", "sample": 1, "scale": 1, "hand": "net", "cage": "S1"}
+    inputs = {"grasp": tmp_path / "grasp", "parts": tmp_path / "parts"}
+
+    for stage, module, params in (("verify", verify, {**VerifyParams().model_dump(), "seed": 1}),
+                                  ("certify", certify, {**CertifyParams().model_dump(), "seed": 1})):
+        out = tmp_path / stage
+        out.mkdir()
+        rec = recording.open_recording(out / "recording.rrd", stage)
+        module.run(StageContext(stage, label, params, {}, inputs, out, rec))
+        rec.flush()
+    result = json.loads((tmp_path / "verify" / "result.json").read_text())
+    assert result["passed"] is False and result["fell"] is True
+    certificate = json.loads((tmp_path / "certify" / "certificate.json").read_text())
+    assert certificate["outcome"] == "escaped" and certificate["lift"] == 0.0
+
+
+def test_the_pipeline_checks_its_hands_before_any_work(tmp_path, monkeypatch):
+    """A bad hand file named in hands: stops building the task graph, naming file and key; a
+    good one puts the digest of its URDF and meshes into its grasps' cache keys."""
+    import shutil
+
+    from geocage import hands
+    from geocage.params import load_params
+    from geocage.workflow import build_graph
+
+    for name in ("panda_hand", "two_finger", "hexapus", "schunk_sdh", "anthropomorphic"):
+        shutil.copy(HANDS_DIR / f"{name}.yaml", tmp_path)
+    monkeypatch.setattr(hands, "HANDS_DIR", tmp_path)
+    root = HANDS_DIR.parent.parent
+    params, base = load_params(root / "params.yaml", ["experiment.objects=[cup]", "experiment.samples=1",
+                                                      "experiment.scales=[1]", "hands.S1=[panda_hand]",
+                                                      "hands.S2=[net]"])
+    keys = {t.label["hand"]: t.params.get("hand_sha256") for t in build_graph(params, base)
+            if t.stage == "synthesize"}
+    assert keys == {"net": None, "panda_hand": hands.hand_digest("panda_hand")} and len(keys["panda_hand"]) == 64
+    data = yaml.safe_load((tmp_path / "panda_hand.yaml").read_text())
+    data["closing"] = {"panda_finger_joint2": -1}  # a <mimic> follower listed as closing
+    (tmp_path / "panda_hand.yaml").write_text(yaml.safe_dump(data))
+    with pytest.raises(HandSpecError, match="panda_hand.yaml: <mimic> of panda_finger_joint2: follower"):
+        build_graph(params, base)
