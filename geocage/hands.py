@@ -570,8 +570,7 @@ def hand_urdf(spec: HandSpec, finger_length: float, *, total_mass: float = 1.0,
         only as defaults, the hand builder sets its own motor forces.
 
     folder : path, optional
-        Where a URDF hand's convex parts are written as OBJ files (required for one; see
-        geocage.urdf_hands.model_urdf).
+        Not used (a URDF hand's convex parts go to the hand cache: geocage.urdf_hands.model_urdf).
 
     The base link is ``palm``; each segment is a link ``<joint>_link``. Coupled
     joints carry a ``<mimic>`` tag for other tools (PyBullet ignores it).
@@ -583,9 +582,7 @@ def hand_urdf(spec: HandSpec, finger_length: float, *, total_mass: float = 1.0,
     if spec.model is not None:
         from geocage.urdf_hands import model_urdf
 
-        if folder is None:
-            raise ValueError(f"hand {spec.name!r} comes from a URDF: hand_urdf needs a folder for its meshes")
-        return model_urdf(spec, finger_length, total_mass, Path(folder))
+        return model_urdf(spec, finger_length, total_mass)
     scale = float(finger_length)
     palm = spec.palm
     thickness = palm.thickness * scale

@@ -499,6 +499,13 @@ class HandSampler:
             rows.append({"link": self.link_names[row[1] + 1], "type": _SHAPES.get(row[2], "unknown"),
                          "size": [float(x) for x in row[3]], "position": [float(x) for x in row[5]],
                          "quaternion": [float(x) for x in row[6]], "rgba": [float(x) for x in row[7]]})
+            if row[2] == p.GEOM_MESH:  # a URDF hand's convex part: its triangles, in the shape's frame
+                from geocage.urdf_hands import read_obj
+
+                mesh = read_obj(row[4].decode(errors="replace"))
+                if mesh is not None:
+                    rows[-1]["vertices"] = mesh[0] * np.asarray(row[3], dtype=np.float64)
+                    rows[-1]["faces"] = mesh[1]
         return rows
 
     def timeline(self) -> dict:

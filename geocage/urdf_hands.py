@@ -59,7 +59,8 @@ their convex volume, with the inertia of their bounding box.
 
 Convex parts are cached on disk (``GEOCAGE_HAND_CACHE``, default
 ``data/derived/hand_parts/``) by the mesh file's content and the CoACD settings, as
-``.npz`` files written atomically.
+``.npz`` files written atomically; the scaled parts PyBullet loads are OBJ files named by
+their content in ``meshes/`` there (a viewer reads them back, :func:`read_obj`).
 """
 
 from __future__ import annotations
@@ -614,8 +615,8 @@ def _vec(values) -> str:
     return " ".join(f"{float(v):.10g}" for v in values)
 
 
-def _geometry_xml(shape: Shape, scale: float, folder: Path, stem: str) -> list[tuple[str, np.ndarray]]:
-    """(geometry xml, (4, 4) origin in metres) per collision element; mesh parts become OBJ files."""
+def _geometry_xml(shape: Shape, scale: float, folder: Path) -> list[tuple[str, np.ndarray]]:
+    """(geometry xml, (4, 4) origin in metres) per collision element; mesh parts become OBJ files in ``folder``."""
     transform = shape.transform.copy()
     transform[:3, 3] *= scale
     if shape.kind == "box":
@@ -626,20 +627,45 @@ def _geometry_xml(shape: Shape, scale: float, folder: Path, stem: str) -> list[t
     if shape.kind == "sphere":
         return [(f'<sphere radius="{shape.size[0] * scale:.10g}"/>', transform)]
     out = []
-    for index, (vertices, faces) in enumerate(shape.parts):
-        name = f"{stem}_{index}.obj"
+    for vertices, faces in shape.parts:
         lines = [f"v {_vec(v)}" for v in vertices * scale] + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces]
-        (folder / name).write_text("\n".join(lines) + "\n")
-        out.append((f'<mesh filename="{folder / name}"/>', transform))
+        text = "\n".join(lines) + "\n"
+        # content-addressed and kept (not in the loading's temporary folder), so that a viewer
+        # can read a link's mesh back from PyBullet's visual shape data after the loading
+        path = folder / f"{hashlib.sha256(text.encode()).hexdigest()[:32]}.obj"
+        if not path.is_file():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.parent / f".{path.stem}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
+            tmp.write_text(text)
+            os.replace(tmp, path)
+        out.append((f'<mesh filename="{path}"/>', transform))
     return out
 
 
-def model_urdf(spec, finger_length: float, total_mass: float, folder: Path) -> str:
+def read_obj(path: str | Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """(n, 3) vertices and (m, 3) faces of an OBJ file of triangles as :func:`model_urdf`
+    writes them; None if the file is gone or holds something else."""
+    try:
+        vertices, faces = [], []
+        for line in Path(path).read_text().splitlines():
+            if line.startswith("v "):
+                vertices.append([float(x) for x in line.split()[1:4]])
+            elif line.startswith("f "):
+                faces.append([int(x.split("/")[0]) - 1 for x in line.split()[1:4]])
+    except (OSError, ValueError, UnicodeDecodeError):
+        return None
+    if not vertices or not faces:
+        return None
+    return np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64)
+
+
+def model_urdf(spec, finger_length: float, total_mass: float, folder: Path | None = None) -> str:
     """URDF text of a URDF hand scaled to ``finger_length`` metres; its convex parts are
-    written as OBJ files into ``folder`` (which must outlive the loading)."""
+    OBJ files (named by their content) in ``<hand cache>/meshes/``, written if missing.
+    ``folder`` is not used (the parts outlive a loading's temporary folder)."""
     model: UrdfModel = spec.model
     scale = float(finger_length)
-    folder = Path(folder)
+    folder = _cache_folder() / "meshes"
     volumes = np.array([max(model.volumes[link], 1e-9) for link in model.links])
     floor = 0.01 * volumes.mean()
     masses = dict(zip(model.links, total_mass * np.maximum(volumes, floor) / np.maximum(volumes, floor).sum()))
@@ -656,7 +682,7 @@ def model_urdf(spec, finger_length: float, total_mass: float, folder: Path) -> s
                 f'<inertia ixx="{inertia[0]:.10g}" ixy="0" ixz="0" iyy="{inertia[1]:.10g}" iyz="0" '
                 f'izz="{inertia[2]:.10g}"/></inertial>']
         for number, shape in enumerate(items):
-            for geometry, transform in _geometry_xml(shape, scale, folder, f"l{index}_s{number}"):
+            for geometry, transform in _geometry_xml(shape, scale, folder):
                 xyz, rpy = _xyz_rpy(transform)
                 origin = f'<origin xyz="{_vec(xyz)}" rpy="{_vec(rpy)}"/>'
                 body.append(f'    <visual>{origin}<geometry>{geometry}</geometry>'

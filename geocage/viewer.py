@@ -2,7 +2,8 @@
 under them, and the layout a merged recording opens with.
 
 * :func:`log_hand` draws a hand's links moving through sampled states: one entity per
-  kind of shape (``<base>/hand_links/boxes``, ``cylinders``), sizes and colours
+  kind of shape (``<base>/hand_links/boxes``, ``cylinders``; a URDF hand's convex parts as one
+  mesh per link, ``<base>/hand_links/meshes/<link>``, posed by a Transform3D), sizes and colours
   static, every shape's world centre and orientation per state in one column on the
   ``sim_step`` (verify) or ``synth_step`` (synthesize) timeline; :func:`log_hand_static`
   draws one pose.
@@ -76,6 +77,44 @@ def _archetype(kind: str, data: dict, **pose):
 _COLUMNS = {"box": rr.Boxes3D, "cylinder": rr.Cylinders3D, "sphere": rr.Ellipsoids3D}
 
 
+def link_meshes(shapes: list[dict]) -> dict[str, dict]:
+    """The mesh shapes (a URDF hand's convex parts) joined per link, in the link's frame:
+    {link: {"vertices" (n, 3), "faces" (m, 3), "colors" (n, 3) uint8}}."""
+    from scipy.spatial.transform import Rotation
+
+    out: dict[str, dict] = {}
+    for shape in shapes:
+        if shape["type"] != "mesh" or "vertices" not in shape:
+            continue
+        local = Rotation.from_quat(shape["quaternion"]).apply(shape["vertices"]) + np.asarray(shape["position"])
+        entry = out.setdefault(shape["link"], {"vertices": [], "faces": [], "colors": [], "count": 0})
+        entry["faces"].append(np.asarray(shape["faces"]) + entry["count"])
+        entry["vertices"].append(local)
+        entry["colors"].append(np.tile([int(255 * c) for c in shape["rgba"][:3]], (len(local), 1)))
+        entry["count"] += len(local)
+    return {link: {"vertices": np.concatenate(e["vertices"]).astype(np.float32),
+                   "faces": np.concatenate(e["faces"]).astype(np.uint32),
+                   "colors": np.concatenate(e["colors"]).astype(np.uint8)} for link, e in out.items()}
+
+
+def _log_meshes(rec: rr.RecordingStream, base: str, shapes: list[dict], link_names: list[str],
+                positions: np.ndarray, quaternions: np.ndarray, index) -> None:
+    """A URDF hand's meshes: one entity per link (``<base>/hand_links/meshes/<link>``), its
+    triangles static in the link frame and the link's pose per state (or static)."""
+    for link, mesh in link_meshes(shapes).items():
+        entity = f"{base}/hand_links/meshes/{link}"
+        rec.log(entity, rr.Mesh3D(vertex_positions=mesh["vertices"], triangle_indices=mesh["faces"],
+                                  vertex_colors=mesh["colors"]), static=True)
+        column = link_names.index(link)
+        if index is None:
+            rec.log(entity, rr.Transform3D(translation=positions[0, column], quaternion=quaternions[0, column]),
+                    static=True)
+        else:
+            rec.send_columns(entity, indexes=index, columns=rr.Transform3D.columns(
+                translation=positions[:, column].astype(np.float32),
+                quaternion=quaternions[:, column].astype(np.float32)))
+
+
 def log_hand(rec: rr.RecordingStream, base: str, shapes: list[dict], link_names: list[str], steps: np.ndarray,
              positions: np.ndarray, quaternions: np.ndarray, *, timeline: str = SIM_TIMELINE) -> None:
     """The hand's links moving through the states ``steps`` (S,) of ``timeline``: one
@@ -89,6 +128,7 @@ def log_hand(rec: rr.RecordingStream, base: str, shapes: list[dict], link_names:
         rec.send_columns(_entity(base, kind), indexes=index, columns=_COLUMNS[kind].columns(
             centers=data["centers"].reshape(-1, 3).astype(np.float32),
             quaternions=data["quaternions"].reshape(-1, 4).astype(np.float32)).partition([count] * len(steps)))
+    _log_meshes(rec, base, shapes, link_names, positions, quaternions, index)
 
 
 def log_hand_static(rec: rr.RecordingStream, base: str, shapes: list[dict], link_names: list[str],
@@ -97,6 +137,7 @@ def log_hand_static(rec: rr.RecordingStream, base: str, shapes: list[dict], link
     for kind, data in shapes_in_world(shapes, link_names, positions[None], quaternions[None]).items():
         rec.log(_entity(base, kind), _archetype(kind, data, centers=data["centers"][0].astype(np.float32),
                                                 quaternions=data["quaternions"][0].astype(np.float32)), static=True)
+    _log_meshes(rec, base, shapes, link_names, positions[None], quaternions[None], None)
 
 
 def send_scalars(rec: rr.RecordingStream, entity: str, steps: np.ndarray, values: np.ndarray,

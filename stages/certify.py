@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 SOURCES = ("geocage/certify.py", "geocage/shake.py", "geocage/physics.py", "geocage/parts.py", "geocage/hands.py",
-           "geocage/grasping.py", "geocage/closing.py", "geocage/recording.py", "geocage/viewer.py",
+           "geocage/urdf_hands.py", "geocage/grasping.py", "geocage/closing.py", "geocage/recording.py", "geocage/viewer.py",
            "geocage/tracing.py", "data/hands/hexapus.yaml", "data/hands/two_finger.yaml",
            "data/hands/schunk_sdh.yaml", "data/hands/anthropomorphic.yaml")
 LIBRARIES = ("ompl", "pybullet", "numpy", "scipy")

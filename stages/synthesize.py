@@ -421,7 +421,7 @@ def hand_base_pose(point: np.ndarray, normal: np.ndarray, axis: np.ndarray | Non
 # --------------------------------------------------------------------------- runner
 SOURCES = ("geocage/meshio.py", "geocage/recording.py", "geocage/viewer.py", "geocage/shake.py", "geocage/tracing.py",
            "geocage/physics.py", "geocage/parts.py",
-           "geocage/hands.py", "geocage/grasping.py", "geocage/closing.py", "data/hands/hexapus.yaml", "data/hands/two_finger.yaml",
+           "geocage/hands.py", "geocage/urdf_hands.py", "geocage/grasping.py", "geocage/closing.py", "data/hands/hexapus.yaml", "data/hands/two_finger.yaml",
            "data/hands/schunk_sdh.yaml", "data/hands/anthropomorphic.yaml")
 LIBRARIES = ("numpy", "scipy", "open3d", "pybullet")
 NET = "net"

@@ -14,7 +14,7 @@ from geocage.shake import RECORD_EVERY, rotation_schedule, verify_grasp  # noqa:
 
 # --------------------------------------------------------------------------- runner
 SOURCES = ("geocage/shake.py", "geocage/physics.py", "geocage/recording.py", "geocage/viewer.py", "geocage/tracing.py", "geocage/parts.py", "geocage/hands.py",
-           "geocage/grasping.py", "geocage/closing.py", "data/hands/hexapus.yaml", "data/hands/two_finger.yaml",
+           "geocage/urdf_hands.py", "geocage/grasping.py", "geocage/closing.py", "data/hands/hexapus.yaml", "data/hands/two_finger.yaml",
            "data/hands/schunk_sdh.yaml", "data/hands/anthropomorphic.yaml")
 LIBRARIES = ("pybullet", "numpy", "scipy")
 RESULT_LABELS = ("object", "scale", "sample", "hand", "cage")

@@ -219,3 +219,39 @@ def test_the_pipeline_checks_its_hands_before_any_work(tmp_path, monkeypatch):
     (tmp_path / "panda_hand.yaml").write_text(yaml.safe_dump(data))
     with pytest.raises(HandSpecError, match="panda_hand.yaml: <mimic> of panda_finger_joint2: follower"):
         build_graph(params, base)
+
+
+def test_a_urdf_hand_is_drawn_in_the_recordings_where_bullet_has_it(tmp_path):
+    """The sampler reads each link's convex parts back; drawn at the link's pose they lie in
+    PyBullet's bounding box of that link, and log_hand writes one mesh entity per link."""
+    from scipy.spatial.transform import Rotation
+
+    from geocage import recording, viewer
+    from geocage.recording import recording_entities
+    from geocage.shake import HandSampler
+
+    spec = load_hand("xarm_gripper")
+    with physics.simulation() as client:
+        body, indices = load_hand_body(client, spec, FINGER_LENGTH, position=np.array([0.1, -0.2, 0.3]),
+                                       orientation=Rotation.from_rotvec([0.3, -0.5, 0.2]).as_quat(), fixed_base=True)
+        angles = dict(spec.preshapes["S1"])
+        angles["drive_joint"] = 0.5
+        set_closing(client, body, spec, indices, angles, ["drive_joint"])
+        p.performCollisionDetection(physicsClientId=client)
+        sampler = HandSampler(client, body, every=1)
+        sampler.sample(0)
+        timeline = sampler.timeline()
+        meshes = viewer.link_meshes(timeline["shapes"])
+        assert set(meshes) == {"base"} | {joint.link for joint in spec.joints}  # the sampler names the palm "base"
+        for link, mesh in meshes.items():
+            column = timeline["link_names"].index(link)
+            world = (Rotation.from_quat(timeline["link_quaternion"][0, column]).apply(mesh["vertices"])
+                     + timeline["link_position"][0, column])
+            low, high = (np.asarray(v) for v in p.getAABB(body, column - 1, physicsClientId=client))
+            assert (world >= low - 1e-3).all() and (world <= high + 1e-3).all(), link
+    rec = recording.open_recording(tmp_path / "hand.rrd", "hand")
+    viewer.log_hand(rec, "verify/hand", timeline["shapes"], timeline["link_names"], np.array([0]),
+                    timeline["link_position"], timeline["link_quaternion"])
+    rec.flush()
+    entities = recording_entities(tmp_path / "hand.rrd")
+    assert "/verify/hand/hand_links/meshes/left_finger" in entities
