@@ -174,9 +174,9 @@ class UrdfModel:
     """The selected, re-framed and normalised URDF subtree: what :func:`model_urdf` writes.
 
     links : {link name: tuple of Shape} (the root is ``palm``); colours : {link: rgba};
-    joints : the joints in the order written (each a geocage.hands.JointSpec);
-    reach : {joint: bound (F_l per unit of the joint's value) on how far any point it
-    moves goes per unit step, followers included}; volumes : {link: F_l^3}."""
+    reach : {moving joint: bound (F_l per unit of the joint's value) on how far any point it
+    moves goes per unit step, followers included}; volumes : {link: F_l^3}. The joints
+    themselves are the HandSpec's (geocage.hands.JointSpec, in the order written)."""
 
     source: Path
     links: dict
@@ -581,7 +581,6 @@ def _reach(joints: list, shapes: dict, couplings: dict) -> dict:
     for a prismatic joint 1 (its axis has length F_l); plus |multiplier| x the reach of
     each follower it drives."""
     child_of = {joint.name: joint.child for joint in joints}
-    below: dict[str, list] = {joint.name: [] for joint in joints}  # joints under each joint's child link
     by_parent: dict[str, list] = {}
     for joint in joints:
         by_parent.setdefault(joint.parent, []).append(joint)
@@ -601,7 +600,6 @@ def _reach(joints: list, shapes: dict, couplings: dict) -> dict:
         if joint.kind == "fixed":
             continue
         own[joint.name] = 1.0 if joint.kind == "prismatic" else farthest(child_of[joint.name])
-    del below
     total = dict(own)
     for follower, (leader, multiplier) in couplings.items():
         total[leader] = total[leader] + abs(multiplier) * own[follower]
