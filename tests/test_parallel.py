@@ -26,7 +26,9 @@ def _artefact_bytes(store: Path) -> dict[str, bytes]:
 def test_dask_cluster_and_process_pool_give_the_serial_results_byte_for_byte(tmp_path):
     from distributed import LocalCluster
 
-    params = write_params(tmp_path, ["cup", "bunny"], samples=2, extra=SMALL)
+    # one object, two samples: the schedulers still run independent tasks side by side (the
+    # suite must stay under 10 minutes on 2 cores; two objects doubled this test's 100 s)
+    params = write_params(tmp_path, ["cup"], samples=2, extra=SMALL)
     serial, pool, dask = tmp_path / "serial", tmp_path / "pool", tmp_path / "dask"
     assert run_pipeline(params, serial, reports=tmp_path / "reports-serial") == 0
     import pipeline
@@ -41,7 +43,7 @@ def test_dask_cluster_and_process_pool_give_the_serial_results_byte_for_byte(tmp
     expected = _artefact_bytes(serial)
     # files per object: load 1, decompose 2; per sample: noise, reconstruct, remesh, scores 1 each, and
     # synthesize, verify and certify 1 each for both cages
-    assert len([k for k in expected if not k.startswith("aggregate/")]) == 2 * (3 + 2 * (4 + 2 * 3))
+    assert len([k for k in expected if not k.startswith("aggregate/")]) == 1 * (3 + 2 * (4 + 2 * 3))
     assert _artefact_bytes(pool) == expected
     assert _artefact_bytes(dask) == expected
     results = (tmp_path / "reports-serial" / "results.csv").read_bytes()
