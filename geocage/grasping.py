@@ -77,9 +77,8 @@ def load_hand_body(client: int, spec: HandSpec, finger_length: float, *,
     flags = p.URDF_USE_INERTIA_FROM_FILE
     if finger_collisions:
         flags |= p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS
+    urdf = hand_urdf(spec, finger_length, total_mass=spec.mass if total_mass is None else total_mass)
     with tempfile.TemporaryDirectory(prefix="geocage_hand_") as folder:
-        urdf = hand_urdf(spec, finger_length, total_mass=spec.mass if total_mass is None else total_mass,
-                         folder=folder)
         path = os.path.join(folder, f"{spec.name}.urdf")
         with open(path, "w") as handle:
             handle.write(urdf)

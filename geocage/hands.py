@@ -554,7 +554,7 @@ def _link_xml(name: str, geometry: str, origin: np.ndarray, mass: float,
 
 
 def hand_urdf(spec: HandSpec, finger_length: float, *, total_mass: float = 1.0,
-              effort: float = 1000.0, velocity: float = 10.0, folder: Path | str | None = None) -> str:
+              effort: float = 1000.0, velocity: float = 10.0) -> str:
     """URDF text of a hand scaled to ``finger_length`` metres.
 
     Parameters
@@ -569,8 +569,8 @@ def hand_urdf(spec: HandSpec, finger_length: float, *, total_mass: float = 1.0,
         The URDF joint limits' effort (N m) and velocity (rad/s); PyBullet uses them
         only as defaults, the hand builder sets its own motor forces.
 
-    folder : path, optional
-        Not used (a URDF hand's convex parts go to the hand cache: geocage.urdf_hands.model_urdf).
+    A hand from a URDF is written by geocage.urdf_hands.model_urdf (its convex parts go to
+    the hand cache).
 
     The base link is ``palm``; each segment is a link ``<joint>_link``. Coupled
     joints carry a ``<mimic>`` tag for other tools (PyBullet ignores it).

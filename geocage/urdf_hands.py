@@ -65,28 +65,25 @@ their content in ``meshes/`` there (a viewer reads them back, :func:`read_obj`).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import uuid
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Literal, Optional, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import Field, ValidationError
 from scipy.spatial.transform import Rotation
+
+from geocage.hands import (Colour, CouplingFile, HandSpec, HandSpecError, JointSpec, Vector3, _box_inertia, _fail,
+                           _format_errors, _Strict, _vec, apply_couplings)
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CACHE = ROOT / "data" / "derived" / "hand_parts"
 HULL_RATIO = 0.95  # a mesh filling this share of its hull is used as its hull
-
-Vector3 = tuple[float, float, float]
-Colour = tuple[float, float, float, float]
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 class FrameFile(_Strict):
@@ -97,12 +94,6 @@ class FrameFile(_Strict):
 class DecomposeFile(_Strict):
     threshold: float = Field(0.1, gt=0, le=1)
     resolution: int = Field(500, ge=100)
-
-
-class UrdfCouplingFile(_Strict):
-    leader: str
-    follower: str
-    multiplier: float = 1.0
 
 
 class UrdfHandFile(_Strict):
@@ -117,7 +108,7 @@ class UrdfHandFile(_Strict):
     mass_kg: float = Field(gt=0)
     fingers: dict[str, list[str]] = Field(min_length=1)
     closing: dict[str, Literal[1, -1]] = Field(min_length=1)
-    couplings: Optional[list[UrdfCouplingFile]] = None
+    couplings: Optional[list[CouplingFile]] = None
     preshapes: dict[Literal["S2", "S1"], dict[str, Union[float, Literal["open", "closed"]]]]
     joint_effort: dict[str, float] = {}
     collision: dict[str, Literal["hull", "parts"]] = {}
@@ -214,16 +205,6 @@ def _xyz_rpy(transform: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 # ------------------------------------------------------------------ files
 
 
-class _Fail:
-    def __init__(self, path: Path):
-        self.path = path
-
-    def __call__(self, key: str, message: str):
-        from geocage.hands import HandSpecError
-
-        raise HandSpecError(f"{self.path}: {key}: {message}")
-
-
 def resolve_urdf(value: str, hand_path: Path, fail) -> Path:
     """The URDF file a hand file's ``urdf:`` names (relative to the hand file, absolute, or pkg:)."""
     if value.startswith("pkg:"):
@@ -313,7 +294,7 @@ def convex_parts(path: Path, mode: str, threshold: float, resolution: int) -> tu
 
 def file_digest(path: Path, data: dict) -> str:
     """sha256 over the URDF and every mesh file it names (what a cached grasp depends on)."""
-    fail = _Fail(path)
+    fail = functools.partial(_fail, path)
     urdf = resolve_urdf(data["urdf"], path, fail)
     digest = hashlib.sha256(urdf.read_bytes())
     for mesh in ET.parse(urdf).getroot().iter("mesh"):
@@ -326,13 +307,11 @@ def file_digest(path: Path, data: dict) -> str:
 def load_urdf_hand(path: Path, data: dict):
     """Validate a ``urdf:`` hand file into a HandSpec (module doc). Raises HandSpecError
     naming the file and the key."""
-    from geocage.hands import HandSpec, HandSpecError, JointSpec, _format_errors
-
     try:
         hand = UrdfHandFile.model_validate(data)
     except ValidationError as error:
         raise HandSpecError(_format_errors(path, error)) from None
-    fail = _Fail(path)
+    fail = functools.partial(_fail, path)
     if hand.name != path.stem:
         fail("name", f"must match the file name {path.stem!r}, got {hand.name!r}")
     urdf_path = resolve_urdf(hand.urdf, path, fail)
@@ -542,8 +521,6 @@ def load_urdf_hand(path: Path, data: dict):
                     model=model)
     joint_by_name = {joint.name: joint for joint in joints}
     preshapes = {}
-    from geocage.hands import apply_couplings
-
     for cage, values in hand.preshapes.items():
         angles = {}
         for name, value in values.items():
@@ -569,8 +546,6 @@ def load_urdf_hand(path: Path, data: dict):
             if not joint.lower - 1e-9 <= full[follower] <= joint.upper + 1e-9:
                 fail(f"preshapes.{cage}", f"coupled {follower!r} would be outside its limits")
         preshapes[cage] = full
-    from dataclasses import replace
-
     return replace(spec, preshapes=preshapes)
 
 
@@ -607,10 +582,6 @@ def _reach(joints: list, shapes: dict, couplings: dict) -> dict:
 
 
 # ------------------------------------------------------------------ writing
-
-
-def _vec(values) -> str:
-    return " ".join(f"{float(v):.10g}" for v in values)
 
 
 def _geometry_xml(shape: Shape, scale: float, folder: Path) -> list[tuple[str, np.ndarray]]:
@@ -657,10 +628,10 @@ def read_obj(path: str | Path) -> tuple[np.ndarray, np.ndarray] | None:
     return np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64)
 
 
-def model_urdf(spec, finger_length: float, total_mass: float, folder: Path | None = None) -> str:
+def model_urdf(spec, finger_length: float, total_mass: float) -> str:
     """URDF text of a URDF hand scaled to ``finger_length`` metres; its convex parts are
-    OBJ files (named by their content) in ``<hand cache>/meshes/``, written if missing.
-    ``folder`` is not used (the parts outlive a loading's temporary folder)."""
+    OBJ files (named by their content) in ``<hand cache>/meshes/``, written if missing, so
+    that they outlive a loading's temporary folder."""
     model: UrdfModel = spec.model
     scale = float(finger_length)
     folder = _cache_folder() / "meshes"
@@ -673,8 +644,7 @@ def model_urdf(spec, finger_length: float, total_mass: float, folder: Path | Non
         low, high = points.min(axis=0), points.max(axis=0)
         size = np.maximum(high - low, 1e-4 * scale)
         mass = masses[link]
-        x, y, z = size
-        inertia = np.maximum(mass / 12.0 * np.array([y * y + z * z, x * x + z * z, x * x + y * y]), 1e-12)
+        inertia = np.maximum(_box_inertia(mass, size), 1e-12)
         body = [f'  <link name="{link}">',
                 f'    <inertial><origin xyz="{_vec((low + high) / 2)}"/><mass value="{mass:.10g}"/>'
                 f'<inertia ixx="{inertia[0]:.10g}" ixy="0" ixz="0" iyy="{inertia[1]:.10g}" iyz="0" '

@@ -83,15 +83,16 @@ def _hand_digests(params: Params) -> dict[str, str]:
     work, naming the file and the key) and return what its grasps' cache keys hold of it."""
     from geocage.hands import hand_digest, load_hand
 
-    digests = {}
+    specs, digests = {}, {}
     for cage in ("S2", "S1"):
         for hand in getattr(params.hands, cage):
             if hand == "net":
                 continue
-            spec = load_hand(hand)
-            if cage not in spec.cages:
-                raise ValueError(f"hands.{cage}: hand {hand!r} ({spec.path}) serves cages {list(spec.cages)} only")
-            digests[hand] = hand_digest(hand)
+            if hand not in specs:  # a hand of both cages is loaded and hashed once
+                specs[hand], digests[hand] = load_hand(hand), hand_digest(hand)
+            if cage not in specs[hand].cages:
+                raise ValueError(f"hands.{cage}: hand {hand!r} ({specs[hand].path}) serves cages "
+                                 f"{list(specs[hand].cages)} only")
     return digests
 
 
