@@ -41,7 +41,8 @@ from geocage.workflow import build_graph  # noqa: E402
 
 
 def run_one(job: dict) -> dict:
-    from geocage.certify import certify_grasp, hand_from_grasp
+    from geocage.certify import certify_grasp
+    from geocage.grasping import hand_from_grasp
     from geocage.parts import load_parts
 
     grasp = json.loads((Path(job["grasp"]) / "grasp.json").read_text())
@@ -49,7 +50,12 @@ def run_one(job: dict) -> dict:
     # the budget in seconds, as the issue asks (the pipeline's own budget is in state checks)
     options = {**job["certify"], "time_limit": job["budget"], "max_checks": None, "planner": job["planner"]}
     options.pop("seed")
-    result = certify_grasp(parts, hand_from_grasp(grasp), grasp["metres_per_unit"], job["certify"]["seed"], **options)
+    hand = hand_from_grasp(grasp)
+    if hand is None:  # a net synthesize could not place: nothing holds the object (as stages/certify.py)
+        result = {"outcome": "escaped", "found_by": "no hand (the net could not be placed)", "lift": 0.0,
+                  "checks": 0, "rollout_steps": 0, "search_time": 0.0, "energy_time": 0.0}
+    else:
+        result = certify_grasp(parts, hand, grasp["metres_per_unit"], job["certify"]["seed"], **options)
     return {**job["label"], "shake": job["shake"], "planner": job["planner"], "budget": job["budget"],
             "outcome": result["outcome"], "found_by": result["found_by"], "lift": result["lift"],
             "checks": result["checks"], "rollout_steps": result["rollout_steps"],

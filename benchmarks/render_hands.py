@@ -8,7 +8,8 @@ with the object, with PyBullet's TinyRenderer in DIRECT mode (no display needed)
 PNG per hand, a row per cage, in ``reports/figures/hand_<name>.png``.
 
 ``--grasp`` renders grasps of a pipeline run instead (synthesize artefact folders; the
-object's convex parts are read from the store), for the pictures of typical failures::
+object's convex parts are read from the store), for the pictures of typical failures; a
+net of points is drawn as its spheres, from two sides::
 
     python benchmarks/render_hands.py              # all four hands, ~10 s
     python benchmarks/render_hands.py hexapus
@@ -139,19 +140,50 @@ def render_grasp_folder(folder: Path, out: Path, title: str = "") -> None:
                  f"sample {label['sample']}, scale {label['scale']:g}")
 
 
+NET_COLOUR = (0.25, 0.35, 0.85, 1.0)
+
+
+def net_picture(parts, grasp: dict, yaw: float, pitch: float) -> np.ndarray:
+    """The object and a net of points (synthesize's spheres, object units) as placed."""
+    mpu = grasp["metres_per_unit"]
+    centres = np.asarray(grasp["spheres"]["centres"], dtype=np.float64).reshape(-1, 3) * mpu
+    radii = np.asarray(grasp["spheres"]["radii"], dtype=np.float64) * mpu
+    with physics.simulation(gravity=0.0) as client:
+        add_visual_mesh(client, parts, mpu, OBJECT_COLOUR)
+        for radius in np.unique(radii):  # one visual shape per radius, its spheres as one batch
+            shape = p.createVisualShape(p.GEOM_SPHERE, radius=float(radius), rgbaColor=list(NET_COLOUR),
+                                        physicsClientId=client)
+            p.createMultiBody(0.0, -1, shape, batchPositions=centres[radii == radius].tolist(),
+                              physicsClientId=client)
+        points = np.concatenate([v for v, _ in parts]) * mpu
+        if len(centres):
+            points = np.concatenate([points, centres - radii.max(), centres + radii.max()])
+        low, high = points.min(axis=0), points.max(axis=0)
+        size = float(np.linalg.norm(high - low))
+        return render(client, 0.5 * (low + high), distance=1.1 * size + 0.05, yaw=yaw, pitch=pitch)
+
+
 def render_grasp(parts, grasp: dict, out: Path, title: str, spec=None) -> None:
-    """Before and after closing of a grasp (what synthesize_hand_grasp returned) as one PNG."""
+    """One PNG of a grasp (what synthesize returned): an articulated hand after the approach
+    and closed; a net of points from two sides (it has no closing)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    closed = dict(zip(grasp["joint_names"], grasp["joint_angles"]))
     figure, axes = plt.subplots(1, 2, figsize=(10.4, 4.3))
-    for ax, (label, angles) in zip(axes, (("after the approach", before_closing(grasp)), ("closed", closed))):
-        ax.imshow(picture(parts, grasp, angles, grasp["metres_per_unit"], 35.0, -20.0, spec=spec))
-        ax.set_title(label, fontsize=9)
-        ax.axis("off")
+    if grasp["hand"] == "net":
+        count = len(grasp["spheres"]["centres"])
+        for ax, (label, yaw) in zip(axes, ((f"net of {count} spheres", 35.0), ("from the other side", 215.0))):
+            ax.imshow(net_picture(parts, grasp, yaw, -20.0))
+            ax.set_title(label, fontsize=9)
+            ax.axis("off")
+    else:
+        closed = dict(zip(grasp["joint_names"], grasp["joint_angles"]))
+        for ax, (label, angles) in zip(axes, (("after the approach", before_closing(grasp)), ("closed", closed))):
+            ax.imshow(picture(parts, grasp, angles, grasp["metres_per_unit"], 35.0, -20.0, spec=spec))
+            ax.set_title(label, fontsize=9)
+            ax.axis("off")
     figure.suptitle(title, fontsize=10)
     figure.tight_layout()
     figure.savefig(out, dpi=100, metadata={"Software": None})

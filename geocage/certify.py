@@ -600,17 +600,6 @@ def object_frames(positions: np.ndarray, quaternions: np.ndarray, center_of_mass
     return positions - world_object.apply(np.asarray(center_of_mass)), world_object.as_quat()
 
 
-def hand_from_grasp(grasp: dict):
-    """What certify_grasp takes as ``hand`` for a grasp artefact: (centres, radii) of a net,
-    or a builder of the articulated hand at its closed angles (motors do not matter here)."""
-    if grasp["hand"] == "net":
-        spheres = grasp["spheres"]
-        return np.asarray(spheres["centres"], dtype=np.float64), np.asarray(spheres["radii"], dtype=np.float64)
-    from geocage.grasping import articulated_hand_builder
-
-    return articulated_hand_builder(grasp)
-
-
 def hand_drawing(hand, metres_per_unit: float, object_mass: float = 1.0) -> dict | None:
     """What geocage.viewer.log_hand_static needs to draw an articulated hand as the builder
     places it (``shapes``, ``link_names``, ``positions`` (L, 3), ``quaternions`` (L, 4)); None

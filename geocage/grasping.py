@@ -193,7 +193,7 @@ def synthesize_hand_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand_n
     parts : list of ((k, 3) float, (m, 3) int)
         The object's convex parts, object units (bounding radius 1).
     hand_name : str
-        One of geocage.hands.HAND_NAMES.
+        A hand file's name (geocage.hands.available_hands()).
     point : (3,) float
         Grasp centre p on the surface, object units.
     normal : (3,) float
@@ -439,3 +439,21 @@ def articulated_hand_builder(grasp: dict, finger_length: float | None = None, *,
         return HandBody(body, position.copy(), orientation.copy())
 
     return build
+
+
+def hand_from_grasp(grasp: dict, *, motors: str = "rigid", mass_ratio: float = 10.0, spec: HandSpec | None = None):
+    """What the shake test (geocage.shake.verify_grasp) and the certificate
+    (geocage.certify.certify_grasp) take as ``hand`` for a grasp artefact (grasp.json).
+
+    A net of points: ``(centres (k, 3), radii (k,))`` in object units, or None when
+    synthesize could not place it (k = 0: nothing holds the object). An articulated hand:
+    :func:`articulated_hand_builder` at the closed angles, with ``motors`` and
+    ``mass_ratio`` as verify's parameters give them (the certificate holds the hand fixed,
+    so they do not matter there).
+    """
+    if grasp["hand"] == "net":
+        spheres = grasp["spheres"]
+        if not spheres["centres"]:
+            return None
+        return np.asarray(spheres["centres"], dtype=np.float64), np.asarray(spheres["radii"], dtype=np.float64)
+    return articulated_hand_builder(grasp, motors=motors, mass_ratio=mass_ratio, spec=spec)

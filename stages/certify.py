@@ -28,14 +28,15 @@ def run(ctx) -> dict:
     import json
 
     from geocage import recording, viewer
-    from geocage.certify import certify_grasp, hand_drawing, hand_from_grasp, interpolate_path, object_frames
+    from geocage.certify import certify_grasp, hand_drawing, interpolate_path, object_frames
+    from geocage.grasping import hand_from_grasp
     from geocage.parts import load_parts
 
     grasp = json.loads((ctx.inputs["grasp"] / "grasp.json").read_text())
     parts = load_parts(ctx.inputs["parts"] / "parts.npz")
     mpu = grasp["metres_per_unit"]
     hand = hand_from_grasp(grasp)
-    if grasp["hand"] == "net" and len(hand[0]) == 0:
+    if hand is None:
         # a net that could not be placed (synthesize): nothing holds the object, it escapes by
         # falling, with no lift; stored as a certificate so the row counts as a failure
         record = {**{k: ctx.label[k] for k in RESULT_LABELS}, "seed": ctx.params["seed"], "outcome": "escaped",

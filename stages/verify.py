@@ -21,15 +21,10 @@ RESULT_LABELS = ("object", "scale", "sample", "hand", "cage")
 
 
 def hand_of(grasp: dict, params: dict):
-    """What verify_grasp takes as ``hand`` for a grasp artefact."""
-    if grasp["hand"] == "net":
-        spheres = grasp["spheres"]
-        if not spheres["centres"]:  # a net that could not be placed: no hand, the object falls
-            return None
-        return np.asarray(spheres["centres"], dtype=np.float64), np.asarray(spheres["radii"], dtype=np.float64)
-    from geocage.grasping import articulated_hand_builder
+    """What verify_grasp takes as ``hand`` for a grasp artefact, with verify's motor parameters."""
+    from geocage.grasping import hand_from_grasp
 
-    return articulated_hand_builder(grasp, motors=params["finger_motors"], mass_ratio=params["hand_mass_ratio"])
+    return hand_from_grasp(grasp, motors=params["finger_motors"], mass_ratio=params["hand_mass_ratio"])
 
 
 def run(ctx) -> dict:
