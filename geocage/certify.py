@@ -255,8 +255,7 @@ class _Rollouts:
             if self.joints else []
         self.local = physics.frame_pose_in_body(client, hand, problem.reference, reference_orientation)
         self.reference_orientation = np.asarray(reference_orientation, dtype=np.float64)
-        masses = sum(p.getDynamicsInfo(b, link, physicsClientId=client)[0]
-                     for b in (hand, problem.obj) for link in range(-1, p.getNumJoints(b, physicsClientId=client)))
+        masses = physics.total_mass(client, hand, problem.obj)
         for body in (hand, problem.obj):
             physics.set_contact_properties(client, body, 0.0)
         self.hold = physics.hold_body(client, hand, problem.reference, reference_orientation,
@@ -555,7 +554,7 @@ def certify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_p
                     low_bound = ceiling
         energy_time = time.perf_counter() - began
         local = {"center_of_mass": obj.center_of_mass.tolist(), "principal_axes": obj.principal_axes.tolist()}
-    result = {"outcome": "escaped" if found else "no_escape_found", "found_by": found_by,
+    result = {"outcome": OUTCOMES[0] if found else OUTCOMES[1], "found_by": found_by,
               "timed_out": bool(search.timed_out),
               "rollout_steps": int(rollout_steps_run), "checks": int(checks),
               "validation_checks": int(validation_checks), "delta": float(delta), "reach": float(reach),

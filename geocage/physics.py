@@ -502,6 +502,12 @@ def move_hold(client: int, constraint: int, position: np.ndarray, orientation: n
 # ------------------------------------------------------------------------- queries
 
 
+def total_mass(client: int, *bodies: int) -> float:
+    """Summed mass (kg) of every link of the bodies, base included."""
+    return float(sum(p.getDynamicsInfo(body, link, physicsClientId=client)[0]
+                     for body in bodies for link in range(-1, p.getNumJoints(body, physicsClientId=client))))
+
+
 def body_pose(client: int, body: int) -> tuple[np.ndarray, np.ndarray]:
     """World pose of the body's base (inertial) frame: position (3,), quaternion (4,)."""
     position, orientation = p.getBasePositionAndOrientation(body, physicsClientId=client)

@@ -183,7 +183,7 @@ def build_scene(client: int, parts: Sequence[tuple[np.ndarray, np.ndarray]], bui
         hand = built.body_id
         reference_position = np.asarray(built.reference_position, dtype=np.float64)
         reference_orientation = np.asarray(built.reference_orientation, dtype=np.float64)
-        hand_mass = _total_mass(client, hand)
+        hand_mass = physics.total_mass(client, hand)
         max_force = max_force_factor * (hand_mass + obj.mass) * max(gravity, 1.0)
         constraint = physics.hold_body(client, hand, reference_position, reference_orientation, max_force)
         local_reference = physics.frame_pose_in_body(client, hand, reference_position, reference_orientation)
@@ -547,11 +547,6 @@ def _object_frame_poses(body: ConvexBody, object_base: np.ndarray) -> tuple[np.n
 def _com_in_hand(com: np.ndarray, hand_position: np.ndarray, hand_orientation: np.ndarray) -> np.ndarray:
     """(T, 3) object centres of mass in the hand's reference frame."""
     return Rotation.from_quat(hand_orientation).inv().apply(com - hand_position)
-
-
-def _total_mass(client: int, body: int) -> float:
-    links = range(-1, p.getNumJoints(body, physicsClientId=client))
-    return float(sum(p.getDynamicsInfo(body, link, physicsClientId=client)[0] for link in links))
 
 
 def _sweep_radius(client: int, bodies: list[int], centre: np.ndarray) -> float:
