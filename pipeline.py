@@ -122,6 +122,15 @@ def partial_folder(reports: Path) -> Path:
     return folder
 
 
+def earlier_recordings(reports: Path) -> list[Path]:
+    """Recording folders of earlier runs, the complete run's first, then the partial runs'
+    newest first: a merged file made from the same task recordings is reused from there."""
+    root = reports / "partial"
+    runs = sorted((p for p in root.iterdir() if p.is_dir() and not p.is_symlink() and p.name[:1].isdigit()),
+                  key=_run_number, reverse=True) if root.is_dir() else []
+    return [reports / "recordings", *(run / "recordings" for run in runs)]
+
+
 def _run_number(folder: Path) -> int:
     """The run number a partial folder's name ends with (``20261215-201538-0007`` -> 7)."""
     tail = folder.name.rsplit("-", 1)[-1]
@@ -395,7 +404,8 @@ def main(argv: list[str] | None = None) -> int:
     everything = [t for t in graph if t.label.get("object", t.stage) in objects]
     for path in merge_object_recordings(everything, store, target / "recordings", params.experiment.name,
                                         log=lambda m: print(m, file=sys.stderr),
-                                        jobs=args.jobs or os.cpu_count() or 1):
+                                        jobs=args.jobs or os.cpu_count() or 1,
+                                        reuse=earlier_recordings(Path(args.reports))):
         print(f"recording: {relative(path)}")
     published = publish_reports(tasks, store, target)
     counts = {stage: report.stage_counts(stage) for stage in STAGES if any(t.stage == stage for t in tasks)}

@@ -529,11 +529,38 @@ def summary_lines(tasks: list[Task], report: RunReport) -> list[str]:
     return lines
 
 
+def _reuse_merged(target: Path, listing: str, folders) -> Path | None:
+    """A merged file of an earlier run with exactly ``listing`` as its sources, put at
+    ``target`` (a hard link, or a copy across file systems); None if there is none."""
+    for folder in folders:
+        candidate, sources = Path(folder) / target.name, Path(folder) / f".{target.name}.sources"
+        try:
+            if Path(folder).resolve() == target.parent.resolve() or sources.read_text() != listing:
+                continue
+        except OSError:  # no such folder or listing
+            continue
+        tmp = target.with_name(f".{target.name}.{os.getpid()}.{threading.get_ident()}.tmp")
+        tmp.unlink(missing_ok=True)
+        try:
+            try:
+                os.link(candidate, tmp)
+            except OSError:
+                shutil.copyfile(candidate, tmp)
+        except OSError:
+            tmp.unlink(missing_ok=True)
+            continue
+        os.replace(tmp, target)
+        return candidate
+    return None
+
+
 def merge_object_recordings(tasks: list[Task], store: Store, out_dir: Path, experiment: str,
-                            log=lambda message: None, jobs: int = 1) -> list[Path]:
+                            log=lambda message: None, jobs: int = 1, reuse=()) -> list[Path]:
     """One ``<object>.rrd`` under ``out_dir`` holding every present task recording of that object,
     and ``aggregate.rrd`` with the run's tables and plots; ``jobs`` merges at a time (each
-    is a ``rerun rrd route`` process)."""
+    is a ``rerun rrd route`` process). A merged file that ``out_dir`` already has from the
+    same task recordings is kept, and one in a folder of ``reuse`` (earlier runs' recording
+    folders) is linked instead of merging again."""
     by_object: dict[str, list[Path]] = {}
     entities: dict[str, list[str]] = {}  # the task entities of each object (aggregate: none, no layout)
     for task in tasks:
@@ -551,13 +578,18 @@ def merge_object_recordings(tasks: list[Task], store: Store, out_dir: Path, expe
                                  + [str(p.parent.relative_to(store.root)) for p in paths])
         if target.is_file() and sources.is_file() and sources.read_text() == listing:
             return target
-        log(f"merging {len(paths)} recordings of {obj}")
-        try:
-            recording.merge_recordings(paths, target, recording_id=obj)  # geocage.entities: one rule
-        except (RuntimeError, OSError) as exc:  # no rerun tool, a stalled merge: the tables still get published
-            log(f"warning: the recordings of {obj} were not merged: {exc}")
-            return None
-        if obj in entities:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        reused = _reuse_merged(target, listing, reuse) is not None  # it has its layout already
+        if reused:
+            log(f"{obj}: the same {len(paths)} recordings as an earlier run's merged file, reused")
+        else:
+            log(f"merging {len(paths)} recordings of {obj}")
+            try:
+                recording.merge_recordings(paths, target, recording_id=obj)  # geocage.entities: one rule
+            except (RuntimeError, OSError) as exc:  # no rerun tool, a stalled merge: the tables still get published
+                log(f"warning: the recordings of {obj} were not merged: {exc}")
+                return None
+        if obj in entities and not reused:
             try:
                 viewer.attach_blueprint(target, viewer.object_blueprint(entities[obj]), recording.APPLICATION_ID)
             except (RuntimeError, OSError, subprocess.SubprocessError) as exc:

@@ -230,6 +230,46 @@ def test_a_failed_recording_merge_is_a_warning(tmp_path, monkeypatch):
     assert any("warning: the recordings of cup were not merged" in m for m in messages)
 
 
+def test_a_merged_recording_of_the_same_tasks_is_reused_not_merged_again(tmp_path, monkeypatch):
+    """A partial rerun with nothing changed links the earlier run's merged file (same bytes,
+    layout included) instead of running rerun twice per object; other tasks merge anew."""
+    import os
+
+    from geocage import recording, viewer, workflow
+    from geocage.cache import Store, Task
+
+    store = Store(tmp_path / "store")
+    tasks = [Task("load", {"object": "cup"}, {"x": i}) for i in range(2)]
+    for task in tasks:
+        store.path("load", task.key).mkdir(parents=True)
+        (store.path("load", task.key) / "recording.rrd").write_bytes(b"task")
+    calls = []
+
+    def fake_merge(paths, output, recording_id):  # as recording.merge_recordings: a new file put in place
+        calls.append(("merge", len(paths)))
+        tmp = output.with_name(output.name + ".tmp")
+        tmp.write_bytes(b"merged %d" % len(paths))
+        os.replace(tmp, output)
+
+    monkeypatch.setattr(recording, "merge_recordings", fake_merge)
+    monkeypatch.setattr(viewer, "attach_blueprint", lambda rrd, *a: calls.append(("layout", rrd.name)))
+    first, second, third = (tmp_path / name / "recordings" for name in ("complete", "partial1", "partial2"))
+    assert workflow.merge_object_recordings(tasks, store, first, "x") == [first / "cup.rrd"]
+    assert calls == [("merge", 2), ("layout", "cup.rrd")]
+    messages = []
+    assert workflow.merge_object_recordings(tasks, store, second, "x", log=messages.append,
+                                            reuse=[tmp_path / "missing", first]) == [second / "cup.rrd"]
+    assert len(calls) == 2 and (second / "cup.rrd").read_bytes() == b"merged 2"
+    assert (second / ".cup.rrd.sources").read_text() == (first / ".cup.rrd.sources").read_text()
+    assert messages == ["cup: the same 2 recordings as an earlier run's merged file, reused"]
+    # a different set of task recordings is merged, whatever the earlier folders hold
+    assert workflow.merge_object_recordings(tasks[:1], store, third, "x", reuse=[first, second])
+    assert calls[2:] == [("merge", 1), ("layout", "cup.rrd")] and (third / "cup.rrd").read_bytes() == b"merged 1"
+    # replacing the complete run's file later leaves the linked copy as it was
+    assert workflow.merge_object_recordings(tasks[:1], store, first, "x")
+    assert (first / "cup.rrd").read_bytes() == b"merged 1" and (second / "cup.rrd").read_bytes() == b"merged 2"
+
+
 def test_stdout_holds_only_the_pipelines_own_output(tmp_path):
     """PyBullet's import banner goes to stderr, in the pipeline and in its workers."""
     import subprocess
