@@ -14,6 +14,7 @@ net of points is drawn as its spheres, from two sides::
     python benchmarks/render_hands.py              # all four hands, ~10 s
     python benchmarks/render_hands.py hexapus
     python benchmarks/render_hands.py --grasp data/derived/synthesize/KEY --out reports/figures/x.png
+    python benchmarks/render_hands.py --row cup,4,1,net,S2 --out x.png   # a row of reports/results.csv
 """
 
 from __future__ import annotations
@@ -163,6 +164,33 @@ def net_picture(parts, grasp: dict, yaw: float, pitch: float) -> np.ndarray:
         return render(client, 0.5 * (low + high), distance=1.1 * size + 0.05, yaw=yaw, pitch=pitch)
 
 
+def grasp_folder_of_row(row: str, results: Path, store: Path) -> Path:
+    """The synthesize artefact folder of one row of a run's results.csv, named as
+    ``OBJECT,SCALE,SAMPLE,HAND,CAGE`` (e.g. ``cup,4,1,net,S2``): its verify task's grasp input."""
+    import json
+
+    import pandas as pd
+
+    fields = row.split(",")
+    if len(fields) != 5:
+        raise SystemExit(f"--row {row!r}: expected OBJECT,SCALE,SAMPLE,HAND,CAGE, e.g. cup,4,1,net,S2")
+    obj, scale, sample, hand, cage = fields
+    if not results.is_file():
+        raise SystemExit(f"{results}: no such file (run `python pipeline.py` first, or give --results)")
+    table = pd.read_csv(results)
+    match = table[(table.object == obj) & (table.scale == float(scale)) & (table["sample"] == int(sample))
+                  & (table.hand == hand) & (table.cage == cage)]
+    if match.empty:
+        raise SystemExit(f"--row {row!r}: no such row in {results}")
+    meta = store / "verify" / str(match.iloc[0].verify_key) / "meta.json"
+    if not meta.is_file():
+        raise SystemExit(f"{meta}: not in the store (rerun `python pipeline.py` to make it)")
+    folder = store / "synthesize" / json.loads(meta.read_text())["inputs"]["grasp"]
+    if not (folder / "grasp.json").is_file():
+        raise SystemExit(f"{folder}: the grasp is not in the store (rerun `python pipeline.py` to make it)")
+    return folder
+
+
 def render_grasp(parts, grasp: dict, out: Path, title: str, spec=None) -> None:
     """One PNG of a grasp (what synthesize returned): an articulated hand after the approach
     and closed; a net of points from two sides (it has no closing)."""
@@ -200,8 +228,14 @@ def main(argv=None) -> None:
     parser.add_argument("hands", nargs="*", default=list(HAND_NAMES))
     parser.add_argument("--out", default=str(ROOT / "reports/figures"))
     parser.add_argument("--grasp", type=Path, help="render this synthesize artefact folder to --out (a .png)")
+    parser.add_argument("--row", help="render the grasp of this row of --results to --out: "
+                                      "OBJECT,SCALE,SAMPLE,HAND,CAGE, e.g. cup,4,1,net,S2")
+    parser.add_argument("--results", type=Path, default=ROOT / "reports" / "results.csv")
+    parser.add_argument("--store", type=Path, default=ROOT / "data" / "derived")
     parser.add_argument("--title", default="")
     args = parser.parse_args(argv)
+    if args.row:
+        args.grasp = grasp_folder_of_row(args.row, args.results, args.store)
     if args.grasp:
         render_grasp_folder(args.grasp, Path(args.out), args.title)
         print(f"wrote {args.out}")
