@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 import trimesh
+from scipy.spatial.transform import Rotation
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -38,6 +39,7 @@ from geocage.hands import HAND_NAMES, load_hand  # noqa: E402
 FINGER_LENGTH = 0.155
 METRES_PER_UNIT = FINGER_LENGTH / np.pi  # scale 1
 OBJECT_COLOUR = (0.55, 0.75, 0.95, 1.0)
+CLOSE_UP_RATIO = 1.5  # an object more than this many times the hand's size: the picture frames the hand, from behind it
 
 
 def sphere_parts():
@@ -76,10 +78,15 @@ def add_visual_mesh(client: int, parts, metres_per_unit: float, colour) -> int:
 
 
 def render(client: int, target, *, distance: float, yaw: float, pitch: float,
-           width: int = 720, height: int = 540) -> np.ndarray:
-    """RGB image (height, width, 3) uint8 from an orbit camera about ``target``."""
-    view = p.computeViewMatrixFromYawPitchRoll(list(target), distance, yaw, pitch, 0.0, 2,
-                                               physicsClientId=client)
+           width: int = 720, height: int = 540, eye=None) -> np.ndarray:
+    """RGB image (height, width, 3) uint8 from an orbit camera about ``target`` (or from
+    ``eye``, metres, looking at ``target`` with z up)."""
+    if eye is None:
+        view = p.computeViewMatrixFromYawPitchRoll(list(target), distance, yaw, pitch, 0.0, 2,
+                                                   physicsClientId=client)
+    else:
+        view = p.computeViewMatrix(list(map(float, eye)), list(map(float, target)), [0.0, 0.0, 1.0],
+                                   physicsClientId=client)
     projection = p.computeProjectionMatrixFOV(40.0, width / height, 0.01, 5.0,
                                               physicsClientId=client)
     _, _, rgba, _, _ = p.getCameraImage(width, height, view, projection,
@@ -105,12 +112,28 @@ def picture(parts, grasp: dict, angles: dict, metres_per_unit: float, yaw: float
                                        fixed_base=True)
         set_joint_angles(client, body, indices, angles)
         low, high = physics.aabb(client, body)
+        approach = Rotation.from_quat(grasp["base_orientation"]).apply([0.0, 0.0, 1.0])
+        return framed(client, parts, metres_per_unit, low, high, approach, yaw, pitch)
+
+
+def framed(client: int, parts, metres_per_unit: float, low, high, approach, yaw: float, pitch: float) -> np.ndarray:
+    """Render the scene around the object and the hand (box ``low``, ``high``, metres); when the
+    object is far larger than the hand (scales 4 and 8), around the hand alone, seen from
+    behind it along its approach direction ``approach`` (3,), tilted, so the object does not hide it."""
+    hand_size = float(np.linalg.norm(np.asarray(high) - np.asarray(low)))
+    if not close_up(parts, metres_per_unit, low, high):
         object_low = np.min([v.min(axis=0) for v, _ in parts], axis=0) * metres_per_unit
         object_high = np.max([v.max(axis=0) for v, _ in parts], axis=0) * metres_per_unit
         low, high = np.minimum(low, object_low), np.maximum(high, object_high)
-        centre = 0.5 * (low + high)
         size = float(np.linalg.norm(high - low))
-        return render(client, centre, distance=1.1 * size + 0.05, yaw=yaw, pitch=pitch)
+        return render(client, 0.5 * (low + high), distance=1.1 * size + 0.05, yaw=yaw, pitch=pitch)
+    centre = 0.5 * (np.asarray(low) + np.asarray(high))
+    back = -np.asarray(approach, dtype=float) / np.linalg.norm(approach)
+    side = np.cross(back, [0.0, 0.0, 1.0])
+    side = side / np.linalg.norm(side) if np.linalg.norm(side) > 1e-6 else np.array([1.0, 0.0, 0.0])
+    direction = back + 0.6 * side + 0.3 * np.array([0.0, 0.0, 1.0])
+    eye = centre + 1.6 * hand_size * direction / np.linalg.norm(direction)
+    return render(client, centre, distance=0.0, yaw=yaw, pitch=pitch, eye=eye)
 
 
 def hand_pictures(hand: str, cage: str) -> tuple[np.ndarray, np.ndarray, dict, str]:
@@ -144,11 +167,31 @@ def render_grasp_folder(folder: Path, out: Path, title: str = "") -> None:
 NET_COLOUR = (0.25, 0.35, 0.85, 1.0)
 
 
-def net_picture(parts, grasp: dict, yaw: float, pitch: float) -> np.ndarray:
-    """The object and a net of points (synthesize's spheres, object units) as placed."""
+def _net_box(grasp: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A net's sphere centres (k, 3) and radii (k,) in metres, and the box around them."""
     mpu = grasp["metres_per_unit"]
     centres = np.asarray(grasp["spheres"]["centres"], dtype=np.float64).reshape(-1, 3) * mpu
     radii = np.asarray(grasp["spheres"]["radii"], dtype=np.float64) * mpu
+    if not len(centres):
+        return centres, radii, np.zeros(3), np.zeros(3)
+    return centres, radii, (centres - radii.max()).min(axis=0), (centres + radii.max()).max(axis=0)
+
+
+def close_up(parts, metres_per_unit: float, low, high) -> bool:
+    """Whether the object is so much larger than the hand in box ``low``, ``high`` that a
+    picture frames the hand (:func:`framed`)."""
+    object_low = np.min([v.min(axis=0) for v, _ in parts], axis=0) * metres_per_unit
+    object_high = np.max([v.max(axis=0) for v, _ in parts], axis=0) * metres_per_unit
+    hand_size = float(np.linalg.norm(np.asarray(high) - np.asarray(low)))
+    return float(np.linalg.norm(object_high - object_low)) > CLOSE_UP_RATIO * hand_size
+
+
+def net_picture(parts, grasp: dict, yaw: float, pitch: float, whole: bool) -> np.ndarray:
+    """The object and a net of points (synthesize's spheres) as placed: all of it from an
+    orbit camera (``whole``), else as :func:`framed` shows a hand (close up from outside
+    when the object is far larger than the net)."""
+    mpu = grasp["metres_per_unit"]
+    centres, radii, low, high = _net_box(grasp)
     with physics.simulation(gravity=0.0) as client:
         add_visual_mesh(client, parts, mpu, OBJECT_COLOUR)
         for radius in np.unique(radii):  # one visual shape per radius, its spheres as one batch
@@ -156,12 +199,13 @@ def net_picture(parts, grasp: dict, yaw: float, pitch: float) -> np.ndarray:
                                         physicsClientId=client)
             p.createMultiBody(0.0, -1, shape, batchPositions=centres[radii == radius].tolist(),
                               physicsClientId=client)
-        points = np.concatenate([v for v, _ in parts]) * mpu
-        if len(centres):
-            points = np.concatenate([points, centres - radii.max(), centres + radii.max()])
-        low, high = points.min(axis=0), points.max(axis=0)
-        size = float(np.linalg.norm(high - low))
-        return render(client, 0.5 * (low + high), distance=1.1 * size + 0.05, yaw=yaw, pitch=pitch)
+        if whole or not len(centres):
+            points = np.concatenate([np.concatenate([v for v, _ in parts]) * mpu, centres.reshape(-1, 3)])
+            low, high = points.min(axis=0), points.max(axis=0)
+            size = float(np.linalg.norm(high - low))
+            return render(client, 0.5 * (low + high), distance=1.1 * size + 0.05, yaw=yaw, pitch=pitch)
+        approach = -np.asarray(grasp.get("normal", [0.0, 0.0, -1.0]), dtype=float)  # the net faces the surface
+        return framed(client, parts, mpu, low, high, approach, yaw, pitch)
 
 
 def grasp_folder_of_row(row: str, results: Path, store: Path) -> Path:
@@ -202,8 +246,10 @@ def render_grasp(parts, grasp: dict, out: Path, title: str, spec=None) -> None:
     figure, axes = plt.subplots(1, 2, figsize=(10.4, 4.3))
     if grasp["hand"] == "net":
         count = len(grasp["spheres"]["centres"])
-        for ax, (label, yaw) in zip(axes, ((f"net of {count} spheres", 35.0), ("from the other side", 215.0))):
-            ax.imshow(net_picture(parts, grasp, yaw, -20.0))
+        _, _, low, high = _net_box(grasp)
+        second = "close up" if count and close_up(parts, grasp["metres_per_unit"], low, high) else "from the other side"
+        for ax, (label, yaw, whole) in zip(axes, ((f"net of {count} spheres", 35.0, True), (second, 215.0, False))):
+            ax.imshow(net_picture(parts, grasp, yaw, -20.0, whole))
             ax.set_title(label, fontsize=9)
             ax.axis("off")
     else:
