@@ -441,7 +441,7 @@ def articulated_hand_builder(grasp: dict, finger_length: float | None = None, *,
     return build
 
 
-def hand_from_grasp(grasp: dict, *, motors: str = "rigid", mass_ratio: float = 10.0, spec: HandSpec | None = None):
+def hand_from_grasp(grasp: dict, *, motors: str = "rigid", mass_ratio: float = 10.0):
     """What the shake test (geocage.shake.verify_grasp) and the certificate
     (geocage.certify.certify_grasp) take as ``hand`` for a grasp artefact (grasp.json).
 
@@ -456,4 +456,4 @@ def hand_from_grasp(grasp: dict, *, motors: str = "rigid", mass_ratio: float = 1
         if not spheres["centres"]:
             return None
         return np.asarray(spheres["centres"], dtype=np.float64), np.asarray(spheres["radii"], dtype=np.float64)
-    return articulated_hand_builder(grasp, motors=motors, mass_ratio=mass_ratio, spec=spec)
+    return articulated_hand_builder(grasp, motors=motors, mass_ratio=mass_ratio)

@@ -36,7 +36,8 @@ def run(ctx) -> dict:
     grasp = json.loads((ctx.inputs["grasp"] / "grasp.json").read_text())
     parts = load_parts(ctx.inputs["parts"] / "parts.npz")
     options = {k: v for k, v in ctx.params.items() if k not in ("seed", "scale", "finger_length", "finger_motors")}
-    result = verify_grasp(parts, hand_of(grasp, ctx.params), grasp["metres_per_unit"], ctx.params["seed"],
+    hand = hand_of(grasp, ctx.params)
+    result = verify_grasp(parts, hand, grasp["metres_per_unit"], ctx.params["seed"],
                           record=True, **options)
     timeline = result.pop("timeline")
     simulation_time = result.pop("wall_time", None)  # in meta.json only: result.json stays deterministic
@@ -60,8 +61,8 @@ def run(ctx) -> dict:
     offsets = np.cumsum([0] + [len(v) for v, _ in parts])[:-1]  # one mesh: one chunk per task, not per part
     recording.log_mesh(ctx.rec, f"{base}/object/parts", np.concatenate([v for v, _ in parts]) * mpu,
                        np.concatenate([f + o for (_, f), o in zip(parts, offsets)]), color=(170, 170, 190))
-    if grasp["hand"] == "net" and grasp["spheres"]["centres"]:
-        centres, radii = hand_of(grasp, ctx.params)
+    if grasp["hand"] == "net" and hand is not None:
+        centres, radii = hand
         start = timeline["hand_position"][0]
         from scipy.spatial.transform import Rotation
 
