@@ -102,8 +102,7 @@ def partial_folder(reports: Path) -> Path:
 
     root = reports / "partial"
     root.mkdir(parents=True, exist_ok=True)
-    runs = sorted((p for p in root.iterdir() if p.is_dir() and not p.is_symlink() and p.name[:1].isdigit()),
-                  key=_run_number)
+    runs = _partial_runs(root)
     number = _run_number(runs[-1]) + 1 if runs else 1
     while True:  # two runs starting at once take consecutive numbers
         folder = root / f"{time.strftime('%Y%m%d-%H%M%S', time.gmtime())}-{number:04d}"
@@ -126,9 +125,14 @@ def earlier_recordings(reports: Path) -> list[Path]:
     """Recording folders of earlier runs, the complete run's first, then the partial runs'
     newest first: a merged file made from the same task recordings is reused from there."""
     root = reports / "partial"
-    runs = sorted((p for p in root.iterdir() if p.is_dir() and not p.is_symlink() and p.name[:1].isdigit()),
-                  key=_run_number, reverse=True) if root.is_dir() else []
-    return [reports / "recordings", *(run / "recordings" for run in runs)]
+    runs = _partial_runs(root) if root.is_dir() else []
+    return [reports / "recordings", *(run / "recordings" for run in reversed(runs))]
+
+
+def _partial_runs(root: Path) -> list[Path]:
+    """The partial-run folders under ``root`` (not ``latest``), oldest first."""
+    return sorted((p for p in root.iterdir() if p.is_dir() and not p.is_symlink() and p.name[:1].isdigit()),
+                  key=_run_number)
 
 
 def _run_number(folder: Path) -> int:
