@@ -120,13 +120,10 @@ def framed(client: int, parts, metres_per_unit: float, low, high, approach, yaw:
     """Render the scene around the object and the hand (box ``low``, ``high``, metres); when the
     object is far larger than the hand (scales 4 and 8), around the hand alone, seen from
     behind it along its approach direction ``approach`` (3,), tilted, so the object does not hide it."""
-    hand_size = float(np.linalg.norm(np.asarray(high) - np.asarray(low)))
     if not close_up(parts, metres_per_unit, low, high):
-        object_low = np.min([v.min(axis=0) for v, _ in parts], axis=0) * metres_per_unit
-        object_high = np.max([v.max(axis=0) for v, _ in parts], axis=0) * metres_per_unit
-        low, high = np.minimum(low, object_low), np.maximum(high, object_high)
-        size = float(np.linalg.norm(high - low))
-        return render(client, 0.5 * (low + high), distance=1.1 * size + 0.05, yaw=yaw, pitch=pitch)
+        object_low, object_high = object_box(parts, metres_per_unit)
+        return orbit(client, np.minimum(low, object_low), np.maximum(high, object_high), yaw, pitch)
+    hand_size = float(np.linalg.norm(np.asarray(high) - np.asarray(low)))
     centre = 0.5 * (np.asarray(low) + np.asarray(high))
     back = -np.asarray(approach, dtype=float) / np.linalg.norm(approach)
     side = np.cross(back, [0.0, 0.0, 1.0])
@@ -177,11 +174,22 @@ def _net_box(grasp: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarra
     return centres, radii, (centres - radii.max()).min(axis=0), (centres + radii.max()).max(axis=0)
 
 
+def object_box(parts, metres_per_unit: float) -> tuple[np.ndarray, np.ndarray]:
+    """The box (low, high), metres, around the object's parts."""
+    return (np.min([v.min(axis=0) for v, _ in parts], axis=0) * metres_per_unit,
+            np.max([v.max(axis=0) for v, _ in parts], axis=0) * metres_per_unit)
+
+
+def orbit(client: int, low, high, yaw: float, pitch: float) -> np.ndarray:
+    """Render with the orbit camera far enough out to show the whole box ``low``, ``high``."""
+    size = float(np.linalg.norm(np.asarray(high) - np.asarray(low)))
+    return render(client, 0.5 * (np.asarray(low) + np.asarray(high)), distance=1.1 * size + 0.05, yaw=yaw, pitch=pitch)
+
+
 def close_up(parts, metres_per_unit: float, low, high) -> bool:
     """Whether the object is so much larger than the hand in box ``low``, ``high`` that a
     picture frames the hand (:func:`framed`)."""
-    object_low = np.min([v.min(axis=0) for v, _ in parts], axis=0) * metres_per_unit
-    object_high = np.max([v.max(axis=0) for v, _ in parts], axis=0) * metres_per_unit
+    object_low, object_high = object_box(parts, metres_per_unit)
     hand_size = float(np.linalg.norm(np.asarray(high) - np.asarray(low)))
     return float(np.linalg.norm(object_high - object_low)) > CLOSE_UP_RATIO * hand_size
 
@@ -200,10 +208,10 @@ def net_picture(parts, grasp: dict, yaw: float, pitch: float, whole: bool) -> np
             p.createMultiBody(0.0, -1, shape, batchPositions=centres[radii == radius].tolist(),
                               physicsClientId=client)
         if whole or not len(centres):
-            points = np.concatenate([np.concatenate([v for v, _ in parts]) * mpu, centres.reshape(-1, 3)])
-            low, high = points.min(axis=0), points.max(axis=0)
-            size = float(np.linalg.norm(high - low))
-            return render(client, 0.5 * (low + high), distance=1.1 * size + 0.05, yaw=yaw, pitch=pitch)
+            object_low, object_high = object_box(parts, mpu)
+            if len(centres):
+                object_low, object_high = np.minimum(object_low, low), np.maximum(object_high, high)
+            return orbit(client, object_low, object_high, yaw, pitch)
         approach = -np.asarray(grasp.get("normal", [0.0, 0.0, -1.0]), dtype=float)  # the net faces the surface
         return framed(client, parts, mpu, low, high, approach, yaw, pitch)
 
