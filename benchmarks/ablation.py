@@ -29,24 +29,28 @@ def ablation_parser(doc: str) -> argparse.ArgumentParser:
     return parser
 
 
-def run_pipeline(params, store, reports, jobs: int, *overrides: str, until: str | None = None) -> None:
-    """``pipeline.py`` with ``-P`` overrides, publishing to ``reports`` (up to ``until``)."""
+def run_pipeline(params, store, reports, jobs: int, *overrides: str, until: str | None = None,
+                 where: str | None = None) -> None:
+    """``pipeline.py`` with ``-P`` overrides, publishing to ``reports`` (up to ``until``, only the
+    tasks ``where`` selects: pipeline.py's ``--where``)."""
     command = [sys.executable, str(ROOT / "pipeline.py"), "--params", str(params), "--store", str(store),
                "--reports", str(reports), "--jobs", str(jobs), "--no-progress"]
     command += [f"-P{o}" for o in overrides]
     if until:
         command += ["--until", until]
+    if where:
+        command += ["--where", where]
     print("$", " ".join(command[1:]), flush=True)
     subprocess.run(command, check=True, cwd=ROOT)
 
 
-def verify_table(params: Path, store: Store, overrides: list[str]) -> pd.DataFrame:
+def verify_table(params: Path, store: Store, overrides: list[str], hands=None) -> pd.DataFrame:
     """Every verify task's label, passed and fell under the params with ``overrides`` (``-P``
-    strings), read from the store (the tasks must have run)."""
+    strings), read from the store (the tasks must have run); only ``hands`` (names) if given."""
     loaded, base = load_params(params, overrides)
     rows = []
     for task in build_graph(loaded, base):
-        if task.stage != "verify":
+        if task.stage != "verify" or (hands is not None and task.label["hand"] not in hands):
             continue
         if store.check(task.stage, task.key) is not None:
             raise SystemExit(f"verify{task.label} with {' '.join(overrides) or 'the params'} is not computed: "

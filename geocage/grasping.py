@@ -57,7 +57,10 @@ from geocage.physics import HandBody, HandBuilder, HandContext
 PLACEMENTS = ("ball", "point")
 ROLL_ANGLES_DEG = (0.0, 30.0, -30.0, 60.0, -60.0, 90.0)
 GRAVITY = 9.81  # m/s^2, for the rigid motors' torque scale only
-FINGER_MOTORS = ("rigid", "spec")
+FINGER_MOTORS = ("rigid", "spec", "squeeze")
+# motors="squeeze": each closing joint is driven this far past its closed angle (rad), so the
+# fingers press on the object with the rigid motors' torque (an ablation: a friction grasp)
+SQUEEZE_RAD = 0.2
 
 __all__ = ["load_hand_body", "set_joint_angles", "move_base", "link_distances", "finger_gaps",
            "palm_orientation", "place_on_ball", "synthesize_hand_grasp", "articulated_hand_builder"]
@@ -163,7 +166,8 @@ def _check_vector(value, name: str) -> np.ndarray:
 
 
 def _check_options(cage, spec, metres_per_unit, finger_length, approach_distance, palm_clearance,
-                   close_threshold, joint_step, approach_mode, autoclose_mode):
+                   close_threshold, joint_step, approach_mode, autoclose_mode, max_opening_deg, axis):
+    """ValueError for an option synthesize_hand_grasp cannot work with; the opening cap in rad."""
     if cage not in spec.cages:
         raise ValueError(f"hand {spec.name!r} is used for cages {list(spec.cages)}, got {cage!r}")
     if metres_per_unit <= 0 or finger_length <= 0:
@@ -174,6 +178,11 @@ def _check_options(cage, spec, metres_per_unit, finger_length, approach_distance
     if approach_mode not in APPROACHES or autoclose_mode not in AUTOCLOSES:
         raise ValueError(f"approach must be one of {APPROACHES} and autoclose one of {AUTOCLOSES}, "
                          f"got {approach_mode!r}, {autoclose_mode!r}")
+    if max_opening_deg is not None and not (np.isfinite(max_opening_deg) and max_opening_deg >= 0):
+        raise ValueError(f"max_opening_deg must be a number >= 0 or None, got {max_opening_deg!r}")
+    if cage == "S1" and axis is None:
+        raise ValueError("an S1 grasp needs the ball's major axis")
+    return np.inf if max_opening_deg is None else float(np.radians(max_opening_deg))
 
 
 def synthesize_hand_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand_name: str,
@@ -253,17 +262,12 @@ def synthesize_hand_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand_n
         ({``centre``, ``direction``}, object units); ``parameters``.
     """
     spec = load_hand(hand_name) if spec is None else spec
-    _check_options(cage, spec, metres_per_unit, finger_length, approach_distance, palm_clearance,
-                   close_threshold, joint_step, approach_mode, autoclose_mode)
+    max_opening = _check_options(cage, spec, metres_per_unit, finger_length, approach_distance, palm_clearance,
+                                 close_threshold, joint_step, approach_mode, autoclose_mode, max_opening_deg, axis)
     point, normal = _check_vector(point, "point"), _check_vector(normal, "normal")
     axis = None if axis is None else _check_vector(axis, "axis")
     if line_centre is not None:
         line_centre = _check_vector(line_centre, "line_centre")
-    if max_opening_deg is not None and not (np.isfinite(max_opening_deg) and max_opening_deg >= 0):
-        raise ValueError(f"max_opening_deg must be a number >= 0 or None, got {max_opening_deg!r}")
-    max_opening = np.inf if max_opening_deg is None else float(np.radians(max_opening_deg))
-    if cage == "S1" and axis is None:
-        raise ValueError("an S1 grasp needs the ball's major axis")
     line = place_on_ball(cage, point, normal, axis, line_centre, placement)
     approach_mode = spec.approach or approach_mode
     clearance = palm_clearance * metres_per_unit
@@ -277,28 +281,14 @@ def synthesize_hand_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand_n
                                        orientation=np.array([0.0, 0.0, 0.0, 1.0]), fixed_base=True)
         set_joint_angles(client, hand, indices, preshape)
         reach_z = hand_extent_along_z(client, hand)
-        centre = line.centre * metres_per_unit
         extent = max(float(np.linalg.norm(np.asarray(v, dtype=np.float64) - line.centre, axis=1).max())
                      for v, _ in parts) * metres_per_unit
         start = extent + reach_z + approach_distance * metres_per_unit
-        best, attempts = None, 0
-        for roll in ROLL_ANGLES_DEG:
-            attempts += 1
-            angles = dict(preshape)
-            set_joint_angles(client, hand, indices, angles)
-            orientation = palm_orientation(line.direction, line.axis, np.radians(roll))
-            moved = approach(client, hand, obj.body_id, spec, indices, angles, centre=centre,
-                             direction=line.direction, orientation=orientation, start_offset=start,
-                             clearance=clearance, finger_clearance=2.0 * threshold, tolerance=approach_tolerance,
-                             max_iterations=max_approach_iterations, joint_step=joint_step, mode=approach_mode,
-                             max_opening=max_opening)
-            if best is None or moved["distance"] < best[0]["distance"]:
-                best = (moved, dict(angles), orientation, roll)
-            if moved["reached"] or approach_mode == "any_link":
-                break
-        moved, angles, orientation, roll = best
-        set_joint_angles(client, hand, indices, angles)
-        move_base(client, hand, moved["position"], orientation)
+        moved, angles, orientation, roll, attempts = approach_rolled(
+            client, hand, obj.body_id, spec, indices, preshape, line, metres_per_unit, start_offset=start,
+            clearance=clearance, finger_clearance=2.0 * threshold, tolerance=approach_tolerance,
+            max_iterations=max_approach_iterations, joint_step=joint_step, mode=approach_mode,
+            max_opening=max_opening)
         iterations = autoclose(client, hand, obj.body_id, spec, indices, angles, finger_length=finger_length,
                                threshold=threshold, joint_step=joint_step, max_iterations=max_close_iterations,
                                finger_collisions=finger_collisions, mode=autoclose_mode)
@@ -309,6 +299,20 @@ def synthesize_hand_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand_n
         min_distance = min(link_distances(client, hand, obj.body_id, 4.0 * finger_length).values(),
                            default=np.inf)
 
+    parameters = {"approach_distance": approach_distance, "palm_clearance": palm_clearance,
+                  "approach_tolerance": approach_tolerance, "close_threshold": close_threshold,
+                  "joint_step": joint_step, "inset_margin": inset_margin,
+                  "finger_collisions": finger_collisions, "placement": placement,
+                  "approach": approach_mode, "autoclose": autoclose_mode,
+                  "max_opening_deg": max_opening_deg}
+    return _grasp_record(spec, cage, finger_length, metres_per_unit, line, preshape, moved, angles,
+                         orientation, roll, attempts, iterations, fingers, min_distance, parameters)
+
+
+def _grasp_record(spec: HandSpec, cage: str, finger_length: float, metres_per_unit: float, line: Placement,
+                  preshape: dict, moved: dict, angles: dict, orientation: np.ndarray, roll: float,
+                  attempts: int, iterations: int, fingers: dict, min_distance: float, parameters: dict) -> dict:
+    """The JSON record :func:`synthesize_hand_grasp` returns (its doc lists the keys)."""
     names = spec.revolute_joints
     return {
         "hand": spec.name, "cage": cage, "finger_length": float(finger_length),
@@ -326,13 +330,39 @@ def synthesize_hand_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand_n
         "approach_attempts": attempts, "roll": float(np.radians(roll)),
         "approach_travel": moved["travel"], "close_iterations": int(iterations),
         "approach_line": {"centre": [float(v) for v in line.centre], "direction": [float(v) for v in line.direction]},
-        "parameters": {"approach_distance": approach_distance, "palm_clearance": palm_clearance,
-                       "approach_tolerance": approach_tolerance, "close_threshold": close_threshold,
-                       "joint_step": joint_step, "inset_margin": inset_margin,
-                       "finger_collisions": finger_collisions, "placement": placement,
-                       "approach": approach_mode, "autoclose": autoclose_mode,
-                       "max_opening_deg": max_opening_deg},
+        "parameters": parameters,
     }
+
+
+def approach_rolled(client: int, hand: int, obj: int, spec: HandSpec, indices: dict, preshape: dict,
+                    line: Placement, metres_per_unit: float, *, start_offset: float, mode: str,
+                    **options) -> tuple[dict, dict, np.ndarray, float, int]:
+    """The approach of the module doc along ``line`` (object units), from the preshape, rolled
+    about the line by ROLL_ANGLES_DEG in turn until the palm reaches its clearance (``mode``
+    "any_link": the first roll only). ``options``: geocage.closing.approach's clearance,
+    finger_clearance, tolerance, max_iterations, joint_step and max_opening (metres, rad).
+
+    Leaves the hand at the kept attempt (the first that reached, else the one that got the
+    palm closest) and returns its approach result, joint angles (with any opening), palm
+    orientation (4,) xyzw, roll (degrees) and the number of attempts made.
+    """
+    centre = line.centre * metres_per_unit
+    best, attempts = None, 0
+    for roll in ROLL_ANGLES_DEG:
+        attempts += 1
+        angles = dict(preshape)
+        set_joint_angles(client, hand, indices, angles)
+        orientation = palm_orientation(line.direction, line.axis, np.radians(roll))
+        moved = approach(client, hand, obj, spec, indices, angles, centre=centre, direction=line.direction,
+                         orientation=orientation, start_offset=start_offset, mode=mode, **options)
+        if best is None or moved["distance"] < best[0]["distance"]:
+            best = (moved, dict(angles), orientation, roll)
+        if moved["reached"] or mode == "any_link":
+            break
+    moved, angles, orientation, roll = best
+    set_joint_angles(client, hand, indices, angles)
+    move_base(client, hand, moved["position"], orientation)
+    return moved, angles, orientation, roll, attempts
 
 
 def _finger_status(client: int, hand: int, obj: int, spec: HandSpec, indices: dict,
@@ -378,12 +408,16 @@ def articulated_hand_builder(grasp: dict, finger_length: float | None = None, *,
         What :func:`synthesize_hand_grasp` returned.
     finger_length : float, optional
         F_l, metres; default (and must equal) the grasp's.
-    motors : {"rigid", "spec"}
+    motors : {"rigid", "spec", "squeeze"}
         ``rigid`` (the default): every motor's torque limit is ``torque_factor x (hand +
         object mass) x g x F_l``, so the joints hold the closed configuration, which is what
         a cage is defined for (the paper's hands; this mode was called ``legacy``).
         ``spec``: each motor's limit is the hand file's ``joint_torque_nm`` (datasheet values
         for the SDH, which give way under the heavier Table I objects).
+        ``squeeze``: the rigid motors' limits, but every joint that autoclose moves is driven
+        ``SQUEEZE_RAD`` past its closed angle (within its upper limit), so a finger that
+        touches presses on the object with up to that torque: a friction grasp, for the
+        motor ablation (benchmarks/ablation_motors.py), never the Table I verdict.
         In both the links weigh ``mass_ratio`` x the object in all.
     mass_ratio : float
         Hand mass / object mass.
@@ -408,6 +442,12 @@ def articulated_hand_builder(grasp: dict, finger_length: float | None = None, *,
     position = np.asarray(grasp["base_position"], dtype=np.float64)
     orientation = np.asarray(grasp["base_orientation"], dtype=np.float64)
     angles = dict(zip(grasp["joint_names"], grasp["joint_angles"]))
+    targets = dict(angles)
+    if motors == "squeeze":
+        for name in targets:
+            joint = spec.joint(name)
+            if joint.closes and joint.kind == "revolute":
+                targets[name] = min(float(angles[name]) + SQUEEZE_RAD, joint.upper)
     grasp_scale = float(grasp["metres_per_unit"])
     finger_collisions = bool(grasp.get("parameters", {}).get("finger_collisions", False))
 
@@ -431,7 +471,7 @@ def articulated_hand_builder(grasp: dict, finger_length: float | None = None, *,
         set_joint_angles(client, body, indices, angles)
         p.setJointMotorControlArray(
             body, [indices[name] for name in names], p.POSITION_CONTROL,
-            targetPositions=[float(angles[name]) for name in names],
+            targetPositions=[float(targets[name]) for name in names],
             targetVelocities=[0.0] * len(names), forces=forces,
             positionGains=[position_gain] * len(names),
             velocityGains=[velocity_gain] * len(names), physicsClientId=client)

@@ -223,10 +223,11 @@ class VerifyParams(_Section):
     settle_steps: int = Field(0, ge=0, description="steps with the hand still before the motions")
     hand_mass_ratio: float = Field(10.0, gt=0, description="net and articulated hand mass as a multiple of the "
                                    "object's")
-    finger_motors: Literal["rigid", "spec"] = Field(
+    finger_motors: Literal["rigid", "spec", "squeeze"] = Field(
         "rigid", description="rigid: every joint holds its closed angle with a torque limit of 10 x (hand + object) "
         "weight x F_l, the closed configuration a cage is defined for (as the paper's hands; 'legacy' before); "
-        "spec: each joint's torque limit from its hand file (the SDH's datasheet 2.1 / 1.4 N m)")
+        "spec: each joint's torque limit from its hand file (the SDH's datasheet 2.1 / 1.4 N m); squeeze: rigid's "
+        "limits, closing joints driven 0.2 rad past their closed angles (a friction grasp: the motor ablation only)")
     max_force_factor: float = Field(1000.0, gt=0, description="force limit of the constraint that holds the hand's "
                                     "base, / weight of hand + object (every hand)")
     solver_iterations: int = Field(50, ge=1, description="PyBullet solver iterations per step")

@@ -20,7 +20,7 @@ import yaml
 from scipy.spatial.transform import Rotation
 
 from geocage import physics
-from geocage.grasping import (articulated_hand_builder, link_distances, load_hand_body,
+from geocage.grasping import (SQUEEZE_RAD, articulated_hand_builder, link_distances, load_hand_body,
                               set_joint_angles, synthesize_hand_grasp)
 from geocage.hands import (HAND_NAMES, HANDS_DIR, HandSpecError, apply_couplings, hand_urdf,
                            load_hand, movable_joints)
@@ -469,3 +469,26 @@ def test_the_sdh_wraps_an_end_ball_that_its_datasheet_motors_cannot_carry():
         held = verify_grasp(parts, articulated_hand_builder(grasp, motors="rigid"), metres_per_unit, seed)
         dropped = verify_grasp(parts, articulated_hand_builder(grasp, motors="spec"), metres_per_unit, seed)
         assert held["passed"] and not dropped["passed"], (seed, held, dropped)
+
+
+def test_squeeze_motors_drive_the_closing_joints_past_their_closed_angles():
+    """``motors="squeeze"`` (the motor ablation's friction grasp) targets every closing joint
+    SQUEEZE_RAD past its closed angle (within its limit); ``rigid`` holds the closed angles.
+    With nothing in the way and no gravity, the joints go where their motors drive them."""
+    grasp, _ = grasp_for("two_finger-S1-dumbbell")
+    spec = load_hand(grasp["hand"])
+    closed = dict(zip(grasp["joint_names"], grasp["joint_angles"]))
+    for motors, offset in (("rigid", 0.0), ("squeeze", SQUEEZE_RAD)):
+        with physics.simulation(gravity=0.0) as client:
+            hand = articulated_hand_builder(grasp, motors=motors)(
+                client, physics.HandContext(METRES_PER_UNIT, 0.05, 1.0)).body_id
+            for _ in range(480):
+                p.stepSimulation(physicsClientId=client)
+            infos = joint_infos(client, hand)
+            for name, angle in closed.items():
+                joint = spec.joint(name)
+                if not joint.closes:
+                    continue
+                now = p.getJointState(hand, infos[name][0], physicsClientId=client)[0]
+                expected = min(angle + offset, joint.upper)
+                assert abs(now - expected) < 0.02, (motors, name, now, angle, expected)
