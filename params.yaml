@@ -113,7 +113,7 @@ verify:                   # PyBullet, DIRECT mode
   floor_depth: 2.0        # the floor, this far below the hand, m
   settle_steps: 0
   hand_mass_ratio: 10.0   # net mass / object mass
-  finger_motors: rigid    # rigid: joints hold the closed configuration (torque 10 x (hand + object) weight x F_l), as a cage assumes | spec: the hand files' torques (SDH datasheet)
+  finger_motors: rigid    # rigid: joints hold the closed configuration (torque 10 x (hand + object) weight x F_l), as a cage assumes | spec: the hand files' torques (SDH datasheet) | squeeze: rigid, closing joints driven 0.2 rad past closed (a friction grasp; benchmarks/ablation_motors.py only)
   max_force_factor: 1000.0
   solver_iterations: 50
   contact_breaking_threshold: 0.02  # object units
