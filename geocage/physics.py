@@ -350,6 +350,7 @@ def create_convex_body(client: int, parts: Sequence[tuple[np.ndarray, np.ndarray
         body = p.createMultiBody(
             baseMass=geometry.mass,
             baseCollisionShapeIndex=shape,
+            baseVisualShapeIndex=_invisible_visual(client),
             basePosition=geometry.center_of_mass.tolist(),
             baseOrientation=orientation.tolist(),
             useMaximalCoordinates=True,
@@ -364,6 +365,19 @@ def create_convex_body(client: int, parts: Sequence[tuple[np.ndarray, np.ndarray
     return ConvexBody(body, geometry.mass, geometry.center_of_mass.copy(), geometry.axes.copy())
 
 
+# PyBullet's built-in renderer turns a body without a visual shape into one made of its
+# collision shapes: it reads the hulls' OBJ file a second time (16 ms for the bunny's 43 hulls)
+# or tessellates every sphere of a net (0.22 s for 995). Nothing renders the simulated bodies
+# (recordings and pictures draw the parts and spheres themselves), so each gets one invisible
+# speck instead; it has no collision shape and does not change the simulation.
+INVISIBLE_RADIUS = 1e-6  # m
+
+
+def _invisible_visual(client: int) -> int:
+    return p.createVisualShape(p.GEOM_SPHERE, radius=INVISIBLE_RADIUS, rgbaColor=[0.0, 0.0, 0.0, 0.0],
+                               physicsClientId=client)
+
+
 def _sphere_net_urdf(local: np.ndarray, radii: np.ndarray, mass: float,
                      moment: float) -> str:
     collisions = "\n".join(
@@ -376,6 +390,8 @@ def _sphere_net_urdf(local: np.ndarray, radii: np.ndarray, mass: float,
     <inertial><origin xyz="0 0 0"/><mass value="{mass:.17g}"/>
       <inertia ixx="{moment:.17g}" ixy="0" ixz="0" iyy="{moment:.17g}" iyz="0" izz="{moment:.17g}"/>
     </inertial>
+    <visual><geometry><sphere radius="{INVISIBLE_RADIUS:g}"/></geometry>
+      <material name="invisible"><color rgba="0 0 0 0"/></material></visual>
 {collisions}
   </link>
 </robot>
