@@ -28,14 +28,14 @@ import tempfile
 from pathlib import Path
 
 import pandas as pd
-from ablation import ROOT, ablation_parser, run_pipeline, verify_table
+from ablation import ablation_parser, run_pipeline, verify_table
 
 from geocage.cache import Store
 from geocage.params import load_params
 from geocage.reports import HAND_TITLES, wilson_interval
+from geocage.workflow import PAPER_TABLE
 
 MODES = ("rigid", "spec", "squeeze")
-PAPER_TABLE = ROOT / "data" / "paper" / "table1.csv"
 
 
 def articulated_hands(params: Path) -> list[str]:
