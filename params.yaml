@@ -55,6 +55,7 @@ scores:
   hop_distance: vertices  # vertices (the paper: a path of k edges has k + 1 vertices) | edges (one ring more)
   ranking: holdable       # holdable (rings that hold, ties with meaning, reachable S2) | paper (ties by index)
   min_ring_edges: 4.0     # holdable: a non-separating ring counts as closed if this many mean edges round
+  slip_cone: 60.0         # holdable: S1 slip margin over slides tilted up to this many degrees from A (0: along A)
   top: 5                  # best balls kept and drawn, as in the paper's Fig. 7
 
 decompose:                # CoACD on the normalised original, once per object (parts scaled per scale)

@@ -123,6 +123,9 @@ class ScoresParams(_Section):
         "(S1) and by S at r/2 (S2), no S2 ball bending toward the hand; paper: by score, ties by vertex index")
     min_ring_edges: float = Field(4.0, ge=0, description="holdable: a non-separating ring counts as a full winding "
                                   "only if at least this many mean edge lengths round")
+    slip_cone: float = Field(60.0, ge=0, lt=90, description="holdable: the S1 slip margin is the smallest over "
+                             "slides along the ring's axis and along directions tilted from it up to this many "
+                             "degrees (0: along the axis only, as before)")
     top: int = Field(5, ge=1, description="how many best balls to keep and draw (the paper's Fig. 7 shows 5)")
 
 

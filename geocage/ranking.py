@@ -24,10 +24,15 @@ Pure functions and small classes on arrays; object units, radians. Used by
     number of times; the basis comes from a tree-cotree decomposition.
 
     S^1 ties: the larger *slip margin* first, then the lower index. Cut the surface along
-    the ring; for each of the two sides, project its vertices along A onto Pi and take
-    the largest distance by which a projected vertex lies outside the ring's polygon:
-    how far the ring would have to grow to let that side slide through it. The margin
-    is the smaller of the two (the easier way out). A non-separating ring (a handle)
+    the ring; for each of the two sides, project its vertices along a slide direction d
+    onto Pi and take the largest distance by which a projected vertex lies outside the
+    ring's polygon: how far the ring would have to grow (in its plane) to let that side
+    slide through it along d. The margin is the smallest over the two sides (the easier
+    way out) and over the directions d tried: A itself and, with ``slip_cone`` > 0, the
+    directions tilted from A by every SLIP_TILT_STEP degrees up to ``slip_cone``, at
+    SLIP_AZIMUTHS azimuths round A (an oblique ring round a leg's root slides off along
+    the leg, not along its own axis). ``slip_cone`` = 0 slides along A only, as this
+    project ranked before. A non-separating ring (a handle)
     cannot be slid off: infinite margin. An open path has no sides: margin 0. Then the
     centre nearer to its ball's plane (smaller |(x_p - Z) . A|: p on its own ring; balls
     that cover a whole object share one ring), then the index. Margins
@@ -35,7 +40,12 @@ Pure functions and small classes on arrays; object units, radians. Used by
     upper bound (the farthest projected vertex of the component minus the ring's
     distance from Z, valid for rings around Z), stopping as soon as no remaining
     candidate's bound can beat the ones found; rings that are the same piece of the
-    same plane are computed once.
+    same plane are computed once. Over the slanted slides a margin is found best-first: a
+    slide is skipped once a lower bound of its value (its farthest projected point beyond
+    the polygon's reach, or what a nearby slide found minus the side's largest height times
+    the distance between the two slants: the distance outside a polygon is 1-Lipschitz)
+    reaches the smallest value found; and a ring that drops below the value it must beat
+    to enter the first n stops there (its exact margin is not needed).
 
     S^2: besides concave centres, centres whose ball bends *towards* the hand are
     excluded, ``(Z_r(p) - x_p) . n_p > 0`` (the ball's centre of mass lies on the
@@ -63,6 +73,8 @@ TIE_TOL = 1e-9    # scores this close are tied (then ordered by the next key)
 WIND_TOL = 1e-6   # a closed loop winds around Z when its swept angle is >= 2 pi - WIND_TOL
 TWO_PI = 2.0 * np.pi
 BLOCK_VALUES = 1 << 21  # ring records are made for this many (ring, vertex) pairs at a time
+SLIP_TILT_STEP = 10.0  # degrees between the tilts of the slide directions tried (holdable, slip_cone > 0)
+SLIP_AZIMUTHS = 12     # slide directions tried at each tilt, evenly round A
 
 
 # ----------------------------------------------------------------------------- lazy ranking
@@ -79,7 +91,10 @@ def rank(score: np.ndarray, eligible: np.ndarray, n: int | None = None,
         that tie on ``score`` and may enter the first n.
     bound : callable, (j,) indices -> (j,) float upper bounds of ``tiebreak``; with it,
         tie-breaks are computed lazily, in bound order, until no bound can change the
-        result.
+        result, and ``tiebreak`` is called as ``tiebreak(indices, floor)``: for a vertex
+        whose value lies below ``floor`` (the value a vertex must beat to enter the first
+        n, -inf until n are known) it may return any value below ``floor`` instead of the
+        exact one.
     second : (k,) float, optional, the last key before the index.
     Returns (min(n, eligible count),) int64.
     """
@@ -118,7 +133,10 @@ def _order_tier(tier: np.ndarray, need: int, tiebreak, bound, second=None) -> np
     breaks = np.concatenate([[0], np.nonzero(ordered[1:] != ordered[:-1])[0] + 1, [len(tier)]])
     for start, stop in zip(breaks[:-1], breaks[1:]):
         pick = by_bound[start:stop]
-        values[pick] = tiebreak(tier[pick])
+        floor = -np.inf
+        if done.sum() >= need:  # a value must beat the need-th best found; ties (TIE_TOL) need the exact value
+            floor = -np.partition(-values[done], need - 1)[need - 1] - 2.0 * TIE_TOL
+        values[pick] = tiebreak(tier[pick], floor)
         done[pick] = True
         if need <= stop < len(tier):
             # stop once the need-th best found beats every bound not yet evaluated
@@ -358,12 +376,14 @@ def distance_to_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
 
 
 def _farthest_outside(points: np.ndarray, radius: np.ndarray, to_ring: float, polygon: np.ndarray,
-                      chunk: int = 64) -> float:
+                      chunk: int = 64, limit: float = np.inf) -> float:
     """Largest distance of a point outside the polygon to it (0 if none is outside).
 
     points (k, 2) relative to Z, radius (k,) their |.|; the polygon winds round Z at
     distance ``to_ring``, so a point is at most radius - to_ring away from it (and inside
     below to_ring): points are tried farthest first, until no bound can beat the best.
+    Returns as soon as the best found reaches ``limit`` (the caller wants the value only
+    if it is below): a value >= limit then, not necessarily the largest.
     """
     order = np.argsort(-radius, kind="stable")
     best = 0.0
@@ -375,7 +395,23 @@ def _farthest_outside(points: np.ndarray, radius: np.ndarray, to_ring: float, po
         outside = candidates[~point_in_polygon(candidates, polygon)]
         if len(outside):
             best = max(best, float(distance_to_polygon(outside, polygon).max()))
+            if best >= limit:
+                break
     return best
+
+
+def slide_slants(cone_deg: float) -> np.ndarray:
+    """(k, 2) tan(t) (cos(a), sin(a)) of the slide directions d = cos(t) A + sin(t) (cos(a) e1 +
+    sin(a) e2) that the slip margin tries: (0, 0) (d = A) first, then tilts t every
+    SLIP_TILT_STEP degrees up to ``cone_deg``, SLIP_AZIMUTHS azimuths a each. A vertex at
+    height h over Pi, at (x, y) in Pi, projects along d onto Pi at (x, y) - h * slant
+    (the ring lies in Pi, so its polygon stays as it is)."""
+    if not 0.0 <= cone_deg < 90.0:
+        raise ValueError(f"slip_cone must be in [0, 90) degrees, got {cone_deg!r}")
+    tilts = np.radians(np.arange(SLIP_TILT_STEP, cone_deg + 1e-9, SLIP_TILT_STEP))
+    azimuths = 2.0 * np.pi * np.arange(SLIP_AZIMUTHS) / SLIP_AZIMUTHS
+    slants = (np.tan(tilts)[:, None, None] * np.stack([np.cos(azimuths), np.sin(azimuths)], axis=1)[None]).reshape(-1, 2)
+    return np.vstack([np.zeros((1, 2)), slants])
 
 
 class SlipMargins:
@@ -385,12 +421,13 @@ class SlipMargins:
     labels; centres, axes (n, 3) the balls' Z and A; paths: geocage.winding.WindingPaths;
     non_separating (n,) bool (False where unknown); frames: (e1, e2), (n, 3) each;
     topology: a valid :class:`CutParity` (sides of all rings at once), or None (each
-    ring's sides by connected components).
+    ring's sides by connected components); slip_cone: degrees (module doc).
     Call it with centre indices (k,) -> margins (k,); :meth:`upper_bounds` likewise.
     """
 
     def __init__(self, vertices, edges, component, centres, axes, paths, non_separating, frames,
-                 topology: CutParity | None = None):
+                 topology: CutParity | None = None, slip_cone: float = 0.0):
+        self.slants = slide_slants(float(slip_cone))
         self.vertices, self.edges, self.component = vertices, edges, component
         self.centres, self.axes, self.paths = centres, axes, paths
         self.non_separating = non_separating
@@ -450,6 +487,10 @@ class SlipMargins:
                                  np.einsum("ij,ij->i", self.centres[reps], self.e2[reps])])
         flat = np.ascontiguousarray((self.vertices @ frames - offset).T)        # (2k, n): x rows, then y rows
         radius = np.sqrt(flat[:k] * flat[:k] + flat[k:] * flat[k:])             # (k, n)
+        height = None
+        if len(self.slants) > 1:  # heights over Pi, for the slanted slides
+            height = np.ascontiguousarray((self.vertices @ self.axes[reps].T
+                                           - np.einsum("ij,ij->i", self.centres[reps], self.axes[reps])).T)
         to_ring = self._distance_from_centre(reps)
         if self._one_component:
             a_side, b_side = sides, ~sides
@@ -465,6 +506,7 @@ class SlipMargins:
                          np.maximum(0.0, np.minimum(far_a, far_b) - to_ring), np.inf)
         for i, name in enumerate(names):
             self._rings[name] = {"p": int(reps[i]), "sides": (a_side[i], b_side[i]), "x": flat[i], "y": flat[k + i],
+                                 "h": None if height is None else height[i],
                                  "radius": radius[i], "to_ring": float(to_ring[i]), "bound": float(bound[i]),
                                  "margin": None}
 
@@ -512,28 +554,66 @@ class SlipMargins:
         out[pick] = [record["bound"] for record in self._records(centres[pick])]
         return out
 
-    def __call__(self, centres) -> np.ndarray:
+    def __call__(self, centres, floor: float = -np.inf) -> np.ndarray:
+        """Margins (k,) of centres (k,); a margin below ``floor`` may come back as any value
+        below ``floor`` (the lazy ranking needs no more: such a ring cannot win)."""
         centres = np.asarray(centres, dtype=np.int64)
         kind = self._kind(centres)
         out = np.where(kind == 0, 0.0, np.inf)
         pick = np.nonzero(kind == 2)[0]
-        out[pick] = [self._margin(record) for record in self._records(centres[pick])]
+        out[pick] = [self._margin(record, floor) for record in self._records(centres[pick])]
         return out
 
     def margin(self, p: int) -> float:
         """The slip margin of centre p's ring (module doc)."""
         return float(self(np.array([p]))[0])
 
-    def _margin(self, record: dict) -> float:
-        if record["margin"] is None:
-            value = np.inf  # one side empty: the ring does not separate after all
-            if all(side.any() for side in record["sides"]):
-                polygon = self._polygon(record["p"])
-                points = np.column_stack([record["x"], record["y"]])
-                value = min(_farthest_outside(points[side], record["radius"][side], record["to_ring"], polygon)
-                            for side in record["sides"])
-            record["margin"] = value
-        return record["margin"]
+    def _margin(self, record: dict, floor: float = -np.inf) -> float:
+        """The exact margin, or (when it is below ``floor``) an upper bound of it below ``floor``.
+
+        The smaller side first, each side's slides in the order of a lower bound: a projected
+        point farther from Z than the polygon's farthest vertex is outside it by at least the
+        difference, so a slide whose farthest point beats the best margin so far by that much
+        cannot lower it, and neither can the slides after it (most of the larger side's are
+        skipped so, before any polygon test)."""
+        if record["margin"] is not None:
+            return record["margin"]
+        if record.get("below", np.inf) <= floor:
+            return record["partial"]
+        value = np.inf  # one side empty: the ring does not separate after all
+        if all(side.any() for side in record["sides"]):
+            polygon = self._polygon(record["p"])
+            reach = float(np.sqrt((polygon * polygon).sum(axis=1).max()))
+            for side in sorted(record["sides"], key=lambda side: int(side.sum())):
+                x, y = record["x"][side], record["y"][side]
+                if len(self.slants) > 1:
+                    h = record["h"][side]
+                    px = x[None, :] - self.slants[:, :1] * h[None, :]                  # (d, m)
+                    py = y[None, :] - self.slants[:, 1:] * h[None, :]
+                    radius = np.sqrt(px * px + py * py)
+                else:
+                    px, py, radius = x[None, :], y[None, :], record["radius"][side][None, :]
+                lower = radius.max(axis=1) - reach                                     # (d,)
+                # a point's projection moves by |h| |slant - slant'| between two slides, and
+                # the distance outside a polygon is 1-Lipschitz: what one slide found bounds
+                # the others from below
+                lipschitz = float(np.abs(record["h"][side]).max()) if len(self.slants) > 1 else 0.0
+                todo = np.ones(len(lower), dtype=bool)
+                while True:
+                    d = int(np.argmin(np.where(todo, lower, np.inf)))
+                    if not todo[d] or lower[d] >= value:
+                        break  # every slide left is outside by at least value
+                    todo[d] = False
+                    found = _farthest_outside(np.column_stack([px[d], py[d]]), radius[d], record["to_ring"],
+                                              polygon, limit=value)
+                    value = min(value, found)
+                    if value < floor:
+                        record["below"], record["partial"] = value, value
+                        return value
+                    if lipschitz > 0.0:
+                        lower = np.maximum(lower, found - lipschitz * np.hypot(*(self.slants - self.slants[d]).T))
+        record["margin"] = value
+        return value
 
 
 # ----------------------------------------------------------------------------- closed rings

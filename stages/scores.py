@@ -86,7 +86,7 @@ TWO_PI = 2.0 * np.pi
 # ----------------------------------------------------------------------------- inputs
 
 def check_inputs(vertices, faces, radius, geodesic, winding, hop_distance="vertices", ranking="holdable",
-                 min_ring_edges=4.0) -> tuple[np.ndarray, np.ndarray, float]:
+                 min_ring_edges=4.0, slip_cone=60.0) -> tuple[np.ndarray, np.ndarray, float]:
     """Validate the arguments of :func:`score_mesh`; returns float64 vertices, int64 faces, radius."""
     v = np.asarray(vertices)
     if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
@@ -122,6 +122,8 @@ def check_inputs(vertices, faces, radius, geodesic, winding, hop_distance="verti
     if isinstance(min_ring_edges, (bool, np.bool_)) or not isinstance(min_ring_edges, Real) \
             or not min_ring_edges >= 0:
         raise ValueError(f"min_ring_edges must be a real number >= 0, got {min_ring_edges!r}")
+    if isinstance(slip_cone, (bool, np.bool_)) or not isinstance(slip_cone, Real) or not 0 <= slip_cone < 90:
+        raise ValueError(f"slip_cone must be a number of degrees in [0, 90), got {slip_cone!r}")
     return v, f, float(radius)
 
 
@@ -401,7 +403,7 @@ def _balls(graph, vertices, faces, radius, geodesic, hop_distance, heat=None):
 
 def score_mesh(vertices, faces, radius, geodesic: str = "hops", winding: str = "endpoints",
                hop_distance: str = "vertices", ranking: str = "holdable",
-               min_ring_edges: float = 4.0) -> ScoreResult:
+               min_ring_edges: float = 4.0, slip_cone: float = 60.0) -> ScoreResult:
     """Sphere score S_r, winding angle W_r and concavity of the geodesic ball of every vertex.
 
     Parameters
@@ -424,6 +426,9 @@ def score_mesh(vertices, faces, radius, geodesic: str = "hops", winding: str = "
     min_ring_edges : float >= 0
         holdable: a non-separating closed ring counts as a full winding only if its
         polygon is at least this many mean edge lengths round.
+    slip_cone : float in [0, 90)
+        holdable: the slip margin is the smallest over slides along A and along
+        directions tilted from A up to this many degrees (0: along A only).
 
     Returns
     -------
@@ -437,7 +442,7 @@ def score_mesh(vertices, faces, radius, geodesic: str = "hops", winding: str = "
     See the module docstring for the exact definitions.
     """
     vertices, faces, radius = check_inputs(vertices, faces, radius, geodesic, winding, hop_distance, ranking,
-                                           min_ring_edges)
+                                           min_ring_edges, slip_cone)
     faces, face_index, n_degenerate, n_duplicate = clean_faces(faces)
     if len(faces) == 0:
         raise ValueError("faces must contain at least one triangle with three distinct vertices, got none")
@@ -475,7 +480,7 @@ def score_mesh(vertices, faces, radius, geodesic: str = "hops", winding: str = "
     else:
         final = chosen
     margins = rankings.SlipMargins(vertices, graph.edges, components[1], centres, axes, paths, non_separating,
-                                   plane_frames(axes), parity)
+                                   plane_frames(axes), parity, slip_cone=slip_cone)
     half = {}
 
     def half_score() -> np.ndarray:
@@ -520,7 +525,7 @@ def run(ctx) -> dict:
     params = ctx.params
     result = score_mesh(vertices, faces, radius, geodesic=params["geodesic"], winding=params["winding"],
                         hop_distance=params["hop_distance"], ranking=params["ranking"],
-                        min_ring_edges=params["min_ring_edges"])
+                        min_ring_edges=params["min_ring_edges"], slip_cone=params["slip_cone"])
     top = ctx.params["top"]
     sphere_rank, circle_rank = result.best_sphere(top), result.best_circle(top)
     p_sphere, p_circle = best_centres(result)

@@ -183,6 +183,52 @@ def test_a_dumbbell_bar_ring_has_a_larger_slip_margin_than_a_ring_at_a_cone_tip(
     assert margins.max() < 0.03
 
 
+@functools.lru_cache(maxsize=None)
+def capsule():
+    """A capsule of radius 0.15 and length 1.5 along z, remeshed."""
+    return _remeshed(trimesh.creation.capsule(height=1.2, radius=0.15, count=[24, 24]), 1500)
+
+
+def test_an_oblique_ring_round_a_cylinder_slides_off_within_the_cone():
+    """The pony's leg-root rings: a ring whose plane is tilted 20 degrees from a cylinder's axis
+    cannot slide off along its own axis A (the cylinder's oblique shadow leaves its polygon), but
+    it slides off along the cylinder, which is 20 degrees from A: within the default cone."""
+    from geocage.winding import face_twins, plane_frames, winding_paths
+    from stages.scores import face_components
+
+    vertices, faces = capsule()
+    n = len(vertices)
+    balls = score_mesh(vertices, faces, 1.0)._balls  # balls that cover the middle's rings
+    tilt = np.radians(20.0)
+    axes = np.tile([np.sin(tilt), 0.0, np.cos(tilt)], (n, 1))
+    centres = np.column_stack([np.zeros(n), np.zeros(n), vertices[:, 2]])  # on the cylinder's axis
+    graph = mesh_graph(vertices, faces)
+    twins, slots = face_twins(faces, n)
+    paths = winding_paths(vertices, faces, twins, slots, balls, graph.neighbours, centres, axes)
+    middle = np.nonzero((np.abs(vertices[:, 2]) < 0.2) & paths.closed)[0]
+    assert len(middle) > 50 and (paths.swept[middle] >= TWO_PI - ranking.WIND_TOL).all()
+    component = face_components(faces, n)[1]
+
+    def margins(cone):
+        return ranking.SlipMargins(vertices, graph.edges, component, centres, axes, paths, np.zeros(n, dtype=bool),
+                                   plane_frames(axes), None, slip_cone=cone)(middle)
+
+    along_a, in_cone, short_cone = margins(0.0), margins(60.0), margins(10.0)
+    assert along_a.min() > 0.1  # half the oblique shadow's excess, tan(20 deg) x the caps' length
+    assert in_cone.max() < 0.01  # the polygon's chords only
+    assert (short_cone > in_cone).all() and short_cone.min() > 0.05  # 10 degrees is not enough tilt
+
+
+def test_slide_directions():
+    slants = ranking.slide_slants(60.0)
+    assert slants.shape == (1 + 6 * ranking.SLIP_AZIMUTHS, 2) and not slants[0].any()
+    tilts = np.degrees(np.arctan(np.linalg.norm(slants[1:], axis=1)))
+    assert np.allclose(np.unique(np.round(tilts, 6)), [10, 20, 30, 40, 50, 60])
+    assert ranking.slide_slants(0.0).shape == (1, 2)
+    with pytest.raises(ValueError, match="slip_cone must be in"):
+        ranking.slide_slants(90.0)
+
+
 def test_lazy_circle_ranking_equals_the_exhaustive_sort():
     vertices, faces = dumbbell()
     result = score_mesh(vertices, faces, 0.3)

@@ -630,6 +630,9 @@ def test_result_queries():
      r"geodesic must be one of \('hops', 'edges', 'heat'\), got 'dijkstra'"),
     (np.eye(3), [[0, 1, 2]], 1.0, {"winding": "solid"},
      r"winding must be one of \('endpoints', 'swept'\), got 'solid'"),
+    (np.eye(3), [[0, 1, 2]], 1.0, {"slip_cone": 90}, r"slip_cone must be a number of degrees in \[0, 90\), got 90"),
+    (np.eye(3), [[0, 1, 2]], 1.0, {"slip_cone": -5.0}, r"slip_cone must be .* got -5.0"),
+    (np.eye(3), [[0, 1, 2]], 1.0, {"slip_cone": "60"}, r"slip_cone must be .* got '60'"),
 ])
 def test_bad_inputs_raise_clear_errors(vertices, faces, radius, kwargs, message):
     with pytest.raises(ValueError, match=message):
