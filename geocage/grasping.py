@@ -414,10 +414,10 @@ def articulated_hand_builder(grasp: dict, finger_length: float | None = None, *,
         a cage is defined for (the paper's hands; this mode was called ``legacy``).
         ``spec``: each motor's limit is the hand file's ``joint_torque_nm`` (datasheet values
         for the SDH, which give way under the heavier Table I objects).
-        ``squeeze``: the rigid motors' limits, but every joint that autoclose moves is driven
-        ``SQUEEZE_RAD`` past its closed angle (within its upper limit), so a finger that
-        touches presses on the object with up to that torque: a friction grasp, for the
-        motor ablation (benchmarks/ablation_motors.py), never the Table I verdict.
+        ``squeeze``: the rigid motors' limits, but every revolute closing joint is driven
+        ``SQUEEZE_RAD`` past its closed angle (within its upper limit; a prismatic joint keeps
+        its closed value), so a finger that touches presses on the object with up to that
+        torque: a friction grasp, for the motor ablation (benchmarks/ablation_motors.py), never the Table I verdict.
         In both the links weigh ``mass_ratio`` x the object in all.
     mass_ratio : float
         Hand mass / object mass.
