@@ -417,7 +417,8 @@ def articulated_hand_builder(grasp: dict, finger_length: float | None = None, *,
         ``squeeze``: the rigid motors' limits, but every revolute closing joint is driven
         ``SQUEEZE_RAD`` past its closed angle (within its upper limit; a prismatic joint keeps
         its closed value), so a finger that touches presses on the object with up to that
-        torque: a friction grasp, for the motor ablation (benchmarks/ablation_motors.py), never the Table I verdict.
+        torque: a friction grasp, for the motor ablation (benchmarks/ablation_motors.py),
+        never the Table I verdict.
         In both the links weigh ``mass_ratio`` x the object in all.
     mass_ratio : float
         Hand mass / object mass.
