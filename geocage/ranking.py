@@ -75,6 +75,7 @@ TWO_PI = 2.0 * np.pi
 BLOCK_VALUES = 1 << 21  # ring records are made for this many (ring, vertex) pairs at a time
 SLIP_TILT_STEP = 10.0  # degrees between the tilts of the slide directions tried (holdable, slip_cone > 0)
 SLIP_AZIMUTHS = 12     # slide directions tried at each tilt, evenly round A
+SLIP_BOUND_POINTS = 32  # a side's farthest and highest points that bound its slides from below
 
 
 # ----------------------------------------------------------------------------- lazy ranking
@@ -400,6 +401,13 @@ def _farthest_outside(points: np.ndarray, radius: np.ndarray, to_ring: float, po
     return best
 
 
+def _extremes(a: np.ndarray, b: np.ndarray, k: int) -> np.ndarray:
+    """Indices of the k largest of a and of the k largest of b (sorted, unique; all if few)."""
+    if len(a) <= 2 * k:
+        return np.arange(len(a))
+    return np.unique(np.concatenate([np.argpartition(-a, k)[:k], np.argpartition(-b, k)[:k]]))
+
+
 def slide_slants(cone_deg: float) -> np.ndarray:
     """(k, 2) tan(t) (cos(a), sin(a)) of the slide directions d = cos(t) A + sin(t) (cos(a) e1 +
     sin(a) e2) that the slip margin tries: (0, 0) (d = A) first, then tilts t every
@@ -487,10 +495,11 @@ class SlipMargins:
                                  np.einsum("ij,ij->i", self.centres[reps], self.e2[reps])])
         flat = np.ascontiguousarray((self.vertices @ frames - offset).T)        # (2k, n): x rows, then y rows
         radius = np.sqrt(flat[:k] * flat[:k] + flat[k:] * flat[k:])             # (k, n)
-        height = None
         if len(self.slants) > 1:  # heights over Pi, for the slanted slides
             height = np.ascontiguousarray((self.vertices @ self.axes[reps].T
                                            - np.einsum("ij,ij->i", self.centres[reps], self.axes[reps])).T)
+        else:  # along A only: no slide moves a point, whatever its height
+            height = np.zeros((k, len(self.vertices)))
         to_ring = self._distance_from_centre(reps)
         if self._one_component:
             a_side, b_side = sides, ~sides
@@ -506,7 +515,7 @@ class SlipMargins:
                          np.maximum(0.0, np.minimum(far_a, far_b) - to_ring), np.inf)
         for i, name in enumerate(names):
             self._rings[name] = {"p": int(reps[i]), "sides": (a_side[i], b_side[i]), "x": flat[i], "y": flat[k + i],
-                                 "h": None if height is None else height[i],
+                                 "h": height[i],
                                  "radius": radius[i], "to_ring": float(to_ring[i]), "bound": float(bound[i]),
                                  "margin": None}
 
@@ -585,32 +594,35 @@ class SlipMargins:
             polygon = self._polygon(record["p"])
             reach = float(np.sqrt((polygon * polygon).sum(axis=1).max()))
             for side in sorted(record["sides"], key=lambda side: int(side.sum())):
-                x, y = record["x"][side], record["y"][side]
-                if len(self.slants) > 1:
-                    h = record["h"][side]
-                    px = x[None, :] - self.slants[:, :1] * h[None, :]                  # (d, m)
-                    py = y[None, :] - self.slants[:, 1:] * h[None, :]
-                    radius = np.sqrt(px * px + py * py)
-                else:
-                    px, py, radius = x[None, :], y[None, :], record["radius"][side][None, :]
-                lower = radius.max(axis=1) - reach                                     # (d,)
+                x, y, h, rho = record["x"][side], record["y"][side], record["h"][side], record["radius"][side]
+                # the farthest projected point beyond the polygon's reach bounds a slide from
+                # below; a few points (the farthest from Z and the highest over Pi) give it
+                few = _extremes(rho, np.abs(h), SLIP_BOUND_POINTS)
+                fx = x[few][None, :] - self.slants[:, :1] * h[few][None, :]            # (d, few)
+                fy = y[few][None, :] - self.slants[:, 1:] * h[few][None, :]
+                lower = np.sqrt(fx * fx + fy * fy).max(axis=1) - reach                # (d,)
                 # a point's projection moves by |h| |slant - slant'| between two slides, and
                 # the distance outside a polygon is 1-Lipschitz: what one slide found bounds
                 # the others from below
-                lipschitz = float(np.abs(record["h"][side]).max()) if len(self.slants) > 1 else 0.0
+                lipschitz = float(np.abs(h).max())
                 todo = np.ones(len(lower), dtype=bool)
                 while True:
                     d = int(np.argmin(np.where(todo, lower, np.inf)))
                     if not todo[d] or lower[d] >= value:
                         break  # every slide left is outside by at least value
                     todo[d] = False
-                    found = _farthest_outside(np.column_stack([px[d], py[d]]), radius[d], record["to_ring"],
-                                              polygon, limit=value)
+                    if d == 0:
+                        px, py, radius = x, y, rho
+                    else:
+                        px, py = x - self.slants[d, 0] * h, y - self.slants[d, 1] * h
+                        radius = np.sqrt(px * px + py * py)
+                    found = _farthest_outside(np.column_stack([px, py]), radius, record["to_ring"], polygon,
+                                              limit=value)
                     value = min(value, found)
                     if value < floor:
                         record["below"], record["partial"] = value, value
                         return value
-                    if lipschitz > 0.0:
+                    if len(lower) > 1:
                         lower = np.maximum(lower, found - lipschitz * np.hypot(*(self.slants - self.slants[d]).T))
         record["margin"] = value
         return value
