@@ -229,9 +229,10 @@ def test_slide_directions():
         ranking.slide_slants(90.0)
 
 
-def test_lazy_circle_ranking_equals_the_exhaustive_sort():
+@pytest.mark.parametrize("radius", [0.3, 0.5])
+def test_lazy_circle_ranking_equals_the_exhaustive_sort(radius):
     vertices, faces = dumbbell()
-    result = score_mesh(vertices, faces, 0.3)
+    result = score_mesh(vertices, faces, radius)
     n = len(vertices)
     margins = np.array([result.slip_margin(p) for p in range(n)])
     height = np.abs(np.einsum("ij,ij->i", vertices - result.centres, result.axes))
@@ -239,8 +240,12 @@ def test_lazy_circle_ranking_equals_the_exhaustive_sort():
                                   np.inf)
     expected = np.lexsort((np.arange(n), key(height), -key(margins), -np.rint(result.winding / 1e-9)))
     for top in (1, 5, 40):
-        fresh = score_mesh(vertices, faces, 0.3)
+        fresh = score_mesh(vertices, faces, radius)
         assert np.array_equal(fresh.best_circle(top), expected[:top]), top
+        rings = list(fresh._margins._rings.values())
+        if radius == 0.5:  # bar rings tie at 2 pi: many are shown to lose without their exact margin
+            assert sum("below" in ring for ring in rings) > 20
+            assert sum(ring["margin"] is not None for ring in rings) >= top
 
 
 # ----------------------------------------------------------------------------- S2
