@@ -68,14 +68,13 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
+from geocage.slip import SLIP_AZIMUTHS, SLIP_TILT_STEP, side_margin, slide_slants  # noqa: F401 (re-exported)
+
 RANKINGS = ("holdable", "paper")
 TIE_TOL = 1e-9    # scores this close are tied (then ordered by the next key)
 WIND_TOL = 1e-6   # a closed loop winds around Z when its swept angle is >= 2 pi - WIND_TOL
 TWO_PI = 2.0 * np.pi
 BLOCK_VALUES = 1 << 21  # ring records are made for this many (ring, vertex) pairs at a time
-SLIP_TILT_STEP = 10.0  # degrees between the tilts of the slide directions tried (holdable, slip_cone > 0)
-SLIP_AZIMUTHS = 12     # slide directions tried at each tilt, evenly round A
-SLIP_BOUND_POINTS = 32  # a side's farthest and highest points that bound its slides from below
 
 
 # ----------------------------------------------------------------------------- lazy ranking
@@ -354,74 +353,6 @@ def _capped(n: int, faces: np.ndarray, edges: np.ndarray, counts: np.ndarray | N
 
 # ----------------------------------------------------------------------------- slip margin
 
-def point_in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
-    """Even-odd rule. points (k, 2), polygon (m + 1, 2) closed (last = first) -> (k,) bool."""
-    a, b = polygon[:-1], polygon[1:]
-    x, y = points[:, :1], points[:, 1:]
-    straddle = (a[None, :, 1] > y) != (b[None, :, 1] > y)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        at = a[None, :, 0] + (y - a[None, :, 1]) * (b[None, :, 0] - a[None, :, 0]) / (b[None, :, 1] - a[None, :, 1])
-    return (straddle & (x < at)).sum(axis=1) % 2 == 1
-
-
-def distance_to_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
-    """Distance of each point to the closed polyline; points (k, 2), polygon (m + 1, 2) -> (k,)."""
-    ax, ay = polygon[:-1, 0], polygon[:-1, 1]
-    abx, aby = polygon[1:, 0] - ax, polygon[1:, 1] - ay
-    length2 = np.maximum(abx * abx + aby * aby, 1e-300)
-    px, py = points[:, :1], points[:, 1:]
-    apx, apy = px - ax, py - ay                                            # (k, m)
-    t = np.clip((apx * abx + apy * aby) / length2, 0.0, 1.0)
-    dx, dy = px - (ax + t * abx), py - (ay + t * aby)
-    return np.sqrt(dx * dx + dy * dy).min(axis=1)
-
-
-def _farthest_outside(points: np.ndarray, radius: np.ndarray, to_ring: float, polygon: np.ndarray,
-                      chunk: int = 64, limit: float = np.inf) -> float:
-    """Largest distance of a point outside the polygon to it (0 if none is outside).
-
-    points (k, 2) relative to Z, radius (k,) their |.|; the polygon winds round Z at
-    distance ``to_ring``, so a point is at most radius - to_ring away from it (and inside
-    below to_ring): points are tried farthest first, until no bound can beat the best.
-    Returns as soon as the best found reaches ``limit`` (the caller wants the value only
-    if it is below): a value >= limit then, not necessarily the largest.
-    """
-    order = np.argsort(-radius, kind="stable")
-    best = 0.0
-    for start in range(0, len(order), chunk):
-        pick = order[start:start + chunk]
-        if radius[pick[0]] - to_ring <= best:
-            break
-        candidates = points[pick]
-        outside = candidates[~point_in_polygon(candidates, polygon)]
-        if len(outside):
-            best = max(best, float(distance_to_polygon(outside, polygon).max()))
-            if best >= limit:
-                break
-    return best
-
-
-def _extremes(a: np.ndarray, b: np.ndarray, k: int) -> np.ndarray:
-    """Indices of the k largest of a and of the k largest of b (sorted, unique; all if few)."""
-    if len(a) <= 2 * k:
-        return np.arange(len(a))
-    return np.unique(np.concatenate([np.argpartition(-a, k)[:k], np.argpartition(-b, k)[:k]]))
-
-
-def slide_slants(cone_deg: float) -> np.ndarray:
-    """(k, 2) tan(t) (cos(a), sin(a)) of the slide directions d = cos(t) A + sin(t) (cos(a) e1 +
-    sin(a) e2) that the slip margin tries: (0, 0) (d = A) first, then tilts t every
-    SLIP_TILT_STEP degrees up to ``cone_deg``, SLIP_AZIMUTHS azimuths a each. A vertex at
-    height h over Pi, at (x, y) in Pi, projects along d onto Pi at (x, y) - h * slant
-    (the ring lies in Pi, so its polygon stays as it is)."""
-    if not 0.0 <= cone_deg < 90.0:
-        raise ValueError(f"slip_cone must be in [0, 90) degrees, got {cone_deg!r}")
-    tilts = np.radians(np.arange(SLIP_TILT_STEP, cone_deg + 1e-9, SLIP_TILT_STEP))
-    azimuths = 2.0 * np.pi * np.arange(SLIP_AZIMUTHS) / SLIP_AZIMUTHS
-    slants = (np.tan(tilts)[:, None, None] * np.stack([np.cos(azimuths), np.sin(azimuths)], axis=1)[None]).reshape(-1, 2)
-    return np.vstack([np.zeros((1, 2)), slants])
-
-
 class SlipMargins:
     """Slip margins of closed rings (module doc), computed on demand, once per distinct ring.
 
@@ -495,11 +426,8 @@ class SlipMargins:
                                  np.einsum("ij,ij->i", self.centres[reps], self.e2[reps])])
         flat = np.ascontiguousarray((self.vertices @ frames - offset).T)        # (2k, n): x rows, then y rows
         radius = np.sqrt(flat[:k] * flat[:k] + flat[k:] * flat[k:])             # (k, n)
-        if len(self.slants) > 1:  # heights over Pi, for the slanted slides
-            height = np.ascontiguousarray((self.vertices @ self.axes[reps].T
-                                           - np.einsum("ij,ij->i", self.centres[reps], self.axes[reps])).T)
-        else:  # along A only: no slide moves a point, whatever its height
-            height = np.zeros((k, len(self.vertices)))
+        height = np.ascontiguousarray((self.vertices @ self.axes[reps].T                # (k, n) over Pi
+                                       - np.einsum("ij,ij->i", self.centres[reps], self.axes[reps])).T)
         to_ring = self._distance_from_centre(reps)
         if self._one_component:
             a_side, b_side = sides, ~sides
@@ -515,9 +443,8 @@ class SlipMargins:
                          np.maximum(0.0, np.minimum(far_a, far_b) - to_ring), np.inf)
         for i, name in enumerate(names):
             self._rings[name] = {"p": int(reps[i]), "sides": (a_side[i], b_side[i]), "x": flat[i], "y": flat[k + i],
-                                 "h": height[i],
-                                 "radius": radius[i], "to_ring": float(to_ring[i]), "bound": float(bound[i]),
-                                 "margin": None}
+                                 "h": height[i], "radius": radius[i], "to_ring": float(to_ring[i]),
+                                 "winds": bool(winds[i]), "bound": float(bound[i]), "margin": None}
 
     def _distance_from_centre(self, reps: np.ndarray) -> np.ndarray:
         """(k,) distance from Z (the origin of plane_xy) to each ring's polygon."""
@@ -578,52 +505,21 @@ class SlipMargins:
         return float(self(np.array([p]))[0])
 
     def _margin(self, record: dict, floor: float = -np.inf) -> float:
-        """The exact margin, or (when it is below ``floor``) an upper bound of it below ``floor``.
-
-        The smaller side first, each side's slides in the order of a lower bound: a projected
-        point farther from Z than the polygon's farthest vertex is outside it by at least the
-        difference, so a slide whose farthest point beats the best margin so far by that much
-        cannot lower it, and neither can the slides after it (most of the larger side's are
-        skipped so, before any polygon test)."""
+        """The exact margin, or (when it is below ``floor``) a value of it below ``floor``: the
+        smaller side first (module doc; :func:`side_margin`)."""
         if record["margin"] is not None:
             return record["margin"]
         if record.get("below", np.inf) <= floor:
-            return record["partial"]
+            return record["below"]
         value = np.inf  # one side empty: the ring does not separate after all
         if all(side.any() for side in record["sides"]):
             polygon = self._polygon(record["p"])
-            reach = float(np.sqrt((polygon * polygon).sum(axis=1).max()))
             for side in sorted(record["sides"], key=lambda side: int(side.sum())):
-                x, y, h, rho = record["x"][side], record["y"][side], record["h"][side], record["radius"][side]
-                # the farthest projected point beyond the polygon's reach bounds a slide from
-                # below; a few points (the farthest from Z and the highest over Pi) give it
-                few = _extremes(rho, np.abs(h), SLIP_BOUND_POINTS)
-                fx = x[few][None, :] - self.slants[:, :1] * h[few][None, :]            # (d, few)
-                fy = y[few][None, :] - self.slants[:, 1:] * h[few][None, :]
-                lower = np.sqrt(fx * fx + fy * fy).max(axis=1) - reach                # (d,)
-                # a point's projection moves by |h| |slant - slant'| between two slides, and
-                # the distance outside a polygon is 1-Lipschitz: what one slide found bounds
-                # the others from below
-                lipschitz = float(np.abs(h).max())
-                todo = np.ones(len(lower), dtype=bool)
-                while True:
-                    d = int(np.argmin(np.where(todo, lower, np.inf)))
-                    if not todo[d] or lower[d] >= value:
-                        break  # every slide left is outside by at least value
-                    todo[d] = False
-                    if d == 0:
-                        px, py, radius = x, y, rho
-                    else:
-                        px, py = x - self.slants[d, 0] * h, y - self.slants[d, 1] * h
-                        radius = np.sqrt(px * px + py * py)
-                    found = _farthest_outside(np.column_stack([px, py]), radius, record["to_ring"], polygon,
-                                              limit=value)
-                    value = min(value, found)
-                    if value < floor:
-                        record["below"], record["partial"] = value, value
-                        return value
-                    if len(lower) > 1:
-                        lower = np.maximum(lower, found - lipschitz * np.hypot(*(self.slants - self.slants[d]).T))
+                value = side_margin(record["x"], record["y"], record["h"], record["radius"], polygon, record["to_ring"],
+                                    self.slants, value, floor, record["winds"], side)
+                if value < floor:
+                    record["below"] = value
+                    return value
         record["margin"] = value
         return value
 

@@ -68,6 +68,7 @@ COMPILED_MODULES = {
     "gpytoolbox": "gpytoolbox",
     "potpourri3d": "potpourri3d",
     "manifold3d": "manifold3d",
+    "numba": "numba",
 }
 # Every pymeshlab MeshSet filter a stage calls.
 MESHLAB_FILTERS = (

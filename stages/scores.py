@@ -71,9 +71,9 @@ from geocage.geodesic import (
 from geocage.winding import face_twins, plane_frames, winding_paths
 
 # The stage's cache key covers these besides this file (geocage/cache.py).
-SOURCES = ("geocage/geodesic.py", "geocage/winding.py", "geocage/ranking.py", "geocage/meshio.py",
+SOURCES = ("geocage/geodesic.py", "geocage/winding.py", "geocage/ranking.py", "geocage/slip.py", "geocage/meshio.py",
            "geocage/recording.py")
-LIBRARIES = ("numpy", "scipy", "potpourri3d")
+LIBRARIES = ("numpy", "scipy", "potpourri3d", "numba")
 
 GEODESICS = ("hops", "edges", "heat")
 WINDINGS = ("endpoints", "swept")

@@ -1,0 +1,202 @@
+"""The slip margin of one side of a closed ring: how far the ring would have to grow in its
+plane to let that side slide through it (the S^1 tie-break of ``holdable``, see
+:mod:`geocage.ranking`).
+
+Everything is in the ring's plane Pi, relative to the ball's centre Z: a side is given by its
+vertices' coordinates (x, y) in Pi, their heights h over Pi and rho = |(x, y)|; the ring by
+its crossing-point polygon (m + 1, 2), closed (last = first). A slide along
+d = cos(t) A + sin(t) u (u in Pi) moves a vertex's projection onto Pi to
+(x, y) - h tan(t) u: its *slant* tan(t) u, (2,).
+
+The margin of a side is min over slants of max over the side's projected vertices outside
+the polygon of their distance to it (0 when none is outside). :func:`side_margin` finds it
+best-first and exactly with a compiled kernel (numba): every value it returns is a distance
+that the plain numpy reference (:func:`outside_distances`, kept for tests) computes with
+the same float operations in the same order.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+SLIP_TILT_STEP = 10.0  # degrees between the tilts of the slide directions tried (holdable, slip_cone > 0)
+SLIP_AZIMUTHS = 12     # slide directions tried at each tilt, evenly round A
+SLIP_BOUND_POINTS = 32  # a side's farthest and highest points that bound its slides from below
+
+
+def slide_slants(cone_deg: float) -> np.ndarray:
+    """(k, 2) tan(t) (cos(a), sin(a)) of the slide directions d = cos(t) A + sin(t) (cos(a) e1 +
+    sin(a) e2) that the slip margin tries: (0, 0) (d = A) first, then tilts t every
+    SLIP_TILT_STEP degrees up to ``cone_deg``, SLIP_AZIMUTHS azimuths a each. A vertex at
+    height h over Pi, at (x, y) in Pi, projects along d onto Pi at (x, y) - h * slant
+    (the ring lies in Pi, so its polygon stays as it is)."""
+    if not 0.0 <= cone_deg < 90.0:
+        raise ValueError(f"slip_cone must be in [0, 90) degrees, got {cone_deg!r}")
+    tilts = np.radians(np.arange(SLIP_TILT_STEP, cone_deg + 1e-9, SLIP_TILT_STEP))
+    azimuths = 2.0 * np.pi * np.arange(SLIP_AZIMUTHS) / SLIP_AZIMUTHS
+    rims = np.stack([np.cos(azimuths), np.sin(azimuths)], axis=1)                  # (azimuths, 2)
+    slants = (np.tan(tilts)[:, None, None] * rims[None]).reshape(-1, 2)
+    return np.vstack([np.zeros((1, 2)), slants])
+
+
+# ----------------------------------------------------------------------------- numpy reference
+
+def point_in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Even-odd rule. points (k, 2), polygon (m + 1, 2) closed (last = first) -> (k,) bool."""
+    a, b = polygon[:-1], polygon[1:]
+    x, y = points[:, :1], points[:, 1:]
+    straddle = (a[None, :, 1] > y) != (b[None, :, 1] > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        at = a[None, :, 0] + (y - a[None, :, 1]) * (b[None, :, 0] - a[None, :, 0]) / (b[None, :, 1] - a[None, :, 1])
+    return (straddle & (x < at)).sum(axis=1) % 2 == 1
+
+
+def distance_to_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Distance of each point to the closed polyline; points (k, 2), polygon (m + 1, 2) -> (k,)."""
+    ax, ay = polygon[:-1, 0], polygon[:-1, 1]
+    abx, aby = polygon[1:, 0] - ax, polygon[1:, 1] - ay
+    length2 = np.maximum(abx * abx + aby * aby, 1e-300)
+    px, py = points[:, :1], points[:, 1:]
+    apx, apy = px - ax, py - ay                                            # (k, m)
+    t = np.clip((apx * abx + apy * aby) / length2, 0.0, 1.0)
+    dx, dy = px - (ax + t * abx), py - (ay + t * aby)
+    return np.sqrt(dx * dx + dy * dy).min(axis=1)
+
+
+def outside_distances(x, y, h, polygon, slants) -> np.ndarray:
+    """(d,) every slant's largest outside distance over all the side's points, by brute force
+    (numpy; the definition :func:`side_margin` must reproduce bit for bit)."""
+    out = np.zeros(len(slants))
+    for d, (sx, sy) in enumerate(slants):
+        points = np.column_stack([x - sx * h, y - sy * h])
+        outside = points[~point_in_polygon(points, polygon)]
+        if len(outside):
+            out[d] = distance_to_polygon(outside, polygon).max()
+    return out
+
+
+# ----------------------------------------------------------------------------- compiled kernel
+
+@numba.njit(cache=True, nogil=True)
+def _beyond(px, py, polygon, best):  # pragma: no cover - compiled
+    """The point's distance to the polygon if it is outside and farther than ``best``, else -1.
+    Segment distances as distance_to_polygon computes them (same operations, same order)."""
+    m = polygon.shape[0] - 1
+    nearest = np.inf
+    for j in range(m):
+        ax, ay = polygon[j, 0], polygon[j, 1]
+        abx, aby = polygon[j + 1, 0] - ax, polygon[j + 1, 1] - ay
+        length2 = max(abx * abx + aby * aby, 1e-300)
+        t = ((px - ax) * abx + (py - ay) * aby) / length2
+        t = min(max(t, 0.0), 1.0)
+        dx, dy = px - (ax + t * abx), py - (ay + t * aby)
+        distance = np.sqrt(dx * dx + dy * dy)
+        if distance <= best:
+            return -1.0  # cannot raise the largest distance found
+        nearest = min(nearest, distance)
+    inside = False
+    for j in range(m):
+        ay, by = polygon[j, 1], polygon[j + 1, 1]
+        if (ay > py) != (by > py):
+            ax = polygon[j, 0]
+            at = ax + (py - ay) * (polygon[j + 1, 0] - ax) / (by - ay)
+            if px < at:
+                inside = not inside
+    return -1.0 if inside else nearest
+
+
+@numba.njit(cache=True, nogil=True)
+def _slide(x, y, h, sx, sy, first, rest, polygon, to_ring, winds, limit):  # pragma: no cover - compiled
+    """The largest outside distance of the points ``first`` and ``rest`` (indices into x, y,
+    h) projected with slant (sx, sy), or, as soon as one reaches ``limit``, a value >= limit.
+    Round Z (``winds``) a point within to_ring + best of Z cannot beat best (it is at most
+    |p| - to_ring from the polygon), so only the others are tested; ``first`` (the farthest
+    and highest points) makes best grow early."""
+    best = 0.0
+    for points in (first, rest):
+        for i in points:
+            px, py = x[i] - sx * h[i], y[i] - sy * h[i]
+            if winds and np.sqrt(px * px + py * py) - to_ring <= best:
+                continue
+            distance = _beyond(px, py, polygon, best)
+            if distance > best:
+                best = distance
+                if best >= limit:
+                    return best
+    return best
+
+
+@numba.njit(cache=True, nogil=True)
+def _side_margin(x, y, h, side, few, polygon, to_ring, winds, slants, value, floor):  # pragma: no cover
+    """Compiled body of :func:`side_margin`; side, few: indices into x, y, h."""
+    k = slants.shape[0]
+    reach = 0.0
+    for j in range(polygon.shape[0]):
+        reach = max(reach, np.sqrt(polygon[j, 0] * polygon[j, 0] + polygon[j, 1] * polygon[j, 1]))
+    lipschitz = 0.0
+    for i in side:
+        lipschitz = max(lipschitz, abs(h[i]))
+    # a projected point beyond the polygon's reach is outside by at least the difference
+    lower = np.empty(k)
+    for d in range(k):
+        far = 0.0
+        for i in few:
+            px, py = x[i] - slants[d, 0] * h[i], y[i] - slants[d, 1] * h[i]
+            far = max(far, np.sqrt(px * px + py * py))
+        lower[d] = far - reach
+    todo = np.ones(k, dtype=np.bool_)
+    while True:
+        d, low = -1, np.inf
+        for j in range(k):
+            if todo[j] and lower[j] < low:
+                d, low = j, lower[j]
+        if d < 0 or low >= value:
+            return value  # every slide left is outside by at least value
+        todo[d] = False
+        found = _slide(x, y, h, slants[d, 0], slants[d, 1], few, side, polygon, to_ring, winds, value)
+        value = min(value, found)
+        if value < floor:
+            return value
+        # a point's projection moves by |h| |slant - slant'|, and the distance outside a
+        # polygon is 1-Lipschitz: what this slide found bounds the others from below
+        for j in range(k):
+            if todo[j]:
+                gap = np.sqrt((slants[j, 0] - slants[d, 0]) ** 2 + (slants[j, 1] - slants[d, 1]) ** 2)
+                lower[j] = max(lower[j], found - lipschitz * gap)
+
+
+def side_margin(x: np.ndarray, y: np.ndarray, h: np.ndarray, rho: np.ndarray, polygon: np.ndarray, to_ring: float,
+                slants: np.ndarray, value: float = np.inf, floor: float = -np.inf, winds: bool = True,
+                side: np.ndarray | None = None) -> float:
+    """min(value, the side's margin), or a value below ``floor`` as soon as one is found (then
+    not necessarily the smallest).
+
+    x, y, h, rho (k,) float64: vertices (module doc), of which the side is ``side`` (indices
+    or a (k,) mask; all if None); polygon (m + 1, 2) closed; to_ring: the polygon's distance
+    from Z; slants (s, 2) (:func:`slide_slants`); winds: the polygon winds round Z (only then
+    does |p| - to_ring bound a point's distance).
+    Slides go best-first by a lower bound of their value and are skipped once the bound
+    reaches the value found: the farthest projection of a few points (the farthest from Z
+    and the highest over Pi) beyond the polygon's reach, and what an evaluated slide found
+    minus the side's largest |h| times the distance between the two slants. Equal to
+    ``min(value, outside_distances(...).min())`` bit for bit when it returns no value below
+    ``floor`` (tested).
+    """
+    x, y, h = (np.ascontiguousarray(a, dtype=np.float64) for a in (x, y, h))
+    if side is None:
+        side = np.arange(len(x))
+    side = np.asarray(side)
+    side = np.flatnonzero(side) if side.dtype == bool else side.astype(np.int64)
+    if not len(side):
+        return float(value)
+    few = side[_extremes(rho[side], np.abs(h[side]), SLIP_BOUND_POINTS)]
+    return float(_side_margin(x, y, h, side, few, np.ascontiguousarray(polygon, dtype=np.float64), float(to_ring),
+                              bool(winds), np.ascontiguousarray(slants, dtype=np.float64), float(value), float(floor)))
+
+
+def _extremes(a: np.ndarray, b: np.ndarray, k: int) -> np.ndarray:
+    """Indices of the k largest of a and of the k largest of b (sorted, unique; all if few)."""
+    if len(a) <= 2 * k:
+        return np.arange(len(a))
+    return np.unique(np.concatenate([np.argpartition(-a, k)[:k], np.argpartition(-b, k)[:k]]))
