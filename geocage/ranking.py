@@ -64,11 +64,13 @@ from __future__ import annotations
 from functools import cached_property
 from typing import Callable
 
+import numba
 import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
-from geocage.slip import SLIP_AZIMUTHS, SLIP_TILT_STEP, side_margin, slide_slants  # noqa: F401 (re-exported)
+from geocage.slip import SLIP_AZIMUTHS, SLIP_TILT_STEP, slide_slants  # noqa: F401 (re-exported)
+from geocage.slip import _side_margin
 
 RANKINGS = ("holdable", "paper")
 TIE_TOL = 1e-9    # scores this close are tied (then ordered by the next key)
@@ -319,10 +321,24 @@ class CutParity:
         tree = child >= 0
         flips = np.zeros((n_owners, self.n_total), dtype=bool)
         flips[owner[tree], child[tree]] = True  # a curve crosses an edge at most once
-        side = np.zeros((n_owners, self.n_total), dtype=bool)
-        for level in levels:
-            side[:, level] = side[:, parent[level]] ^ flips[:, level]
-        return side[:, : self.n]
+        return _propagate(self._top_down, parent, flips)[:, : self.n]
+
+    @cached_property
+    def _top_down(self) -> np.ndarray:
+        """The forest's non-root vertices, parents before children; (n_total - roots,) int64."""
+        levels = self._tree[2]  # depth 1, 2, ...
+        return np.concatenate(levels).astype(np.int64) if levels else np.zeros(0, dtype=np.int64)
+
+
+@numba.njit(cache=True, nogil=True)
+def _propagate(order, parent, flips):  # pragma: no cover - compiled
+    """side[:, v] = side[:, parent[v]] ^ flips[:, v] for v in ``order`` (parents first), roots
+    False: each curve's crossing parity down the tree; flips (k, n) bool -> (k, n) bool."""
+    side = np.zeros(flips.shape, dtype=np.bool_)
+    for c in range(flips.shape[0]):
+        for v in order:
+            side[c, v] = side[c, parent[v]] ^ flips[c, v]
+    return side
 
 
 def _capped(n: int, faces: np.ndarray, edges: np.ndarray, counts: np.ndarray | None = None):
@@ -515,8 +531,8 @@ class SlipMargins:
         if all(side.any() for side in record["sides"]):
             polygon = self._polygon(record["p"])
             for side in sorted(record["sides"], key=lambda side: int(side.sum())):
-                value = side_margin(record["x"], record["y"], record["h"], record["radius"], polygon, record["to_ring"],
-                                    self.slants, value, floor, record["winds"], side)
+                value = _side_margin(record["x"], record["y"], record["h"], record["radius"], side, polygon,
+                                     record["to_ring"], record["winds"], self.slants, value, floor)
                 if value < floor:
                     record["below"] = value
                     return value

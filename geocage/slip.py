@@ -107,15 +107,19 @@ def _beyond(px, py, polygon, best):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
-def _slide(x, y, h, sx, sy, first, rest, polygon, to_ring, winds, limit):  # pragma: no cover - compiled
-    """The largest outside distance of the points ``first`` and ``rest`` (indices into x, y,
-    h) projected with slant (sx, sy), or, as soon as one reaches ``limit``, a value >= limit.
-    Round Z (``winds``) a point within to_ring + best of Z cannot beat best (it is at most
-    |p| - to_ring from the polygon), so only the others are tested; ``first`` (the farthest
-    and highest points) makes best grow early."""
+def _slide(x, y, h, sx, sy, first, side, polygon, to_ring, winds, limit):  # pragma: no cover - compiled
+    """The largest outside distance of the side's points (mask ``side``) projected with slant
+    (sx, sy), or, as soon as one reaches ``limit``, a value >= limit. Round Z (``winds``) a
+    point within to_ring + best of Z cannot beat best (it is at most |p| - to_ring from the
+    polygon), so only the others are tested; the points ``first`` (indices: the farthest and
+    highest) go first, so that best grows early."""
     best = 0.0
-    for points in (first, rest):
-        for i in points:
+    for sweep in range(2):
+        count = first.shape[0] if sweep == 0 else x.shape[0]
+        for j in range(count):
+            i = first[j] if sweep == 0 else j
+            if sweep == 1 and not side[i]:
+                continue
             px, py = x[i] - sx * h[i], y[i] - sy * h[i]
             if winds and np.sqrt(px * px + py * py) - to_ring <= best:
                 continue
@@ -128,15 +132,46 @@ def _slide(x, y, h, sx, sy, first, rest, polygon, to_ring, winds, limit):  # pra
 
 
 @numba.njit(cache=True, nogil=True)
-def _side_margin(x, y, h, side, few, polygon, to_ring, winds, slants, value, floor):  # pragma: no cover
-    """Compiled body of :func:`side_margin`; side, few: indices into x, y, h."""
+def _top(values, side, count):  # pragma: no cover - compiled
+    """Indices of about the ``count`` largest of values[side] (at least count, unless fewer;
+    16 bins between the smallest and the largest, the upper bins kept until count is reached)."""
+    low, high, n = np.inf, -np.inf, 0
+    for i in range(values.shape[0]):
+        if side[i]:
+            low, high, n = min(low, values[i]), max(high, values[i]), n + 1
+    bins = np.zeros(16, dtype=np.int64)
+    width = (high - low) / 16.0
+    for i in range(values.shape[0]):
+        if side[i]:
+            b = 15 if width <= 0.0 else min(15, int((values[i] - low) / width))
+            bins[b] += 1
+    cut, total = 15, bins[15]
+    while total < count and cut > 0:
+        cut -= 1
+        total += bins[cut]
+    threshold = low + cut * width if width > 0.0 else low
+    out = np.empty(total, dtype=np.int64)
+    k = 0
+    for i in range(values.shape[0]):
+        if side[i] and values[i] >= threshold and k < total:
+            out[k] = i
+            k += 1
+    return out[:k]
+
+
+@numba.njit(cache=True, nogil=True)
+def _side_margin(x, y, h, rho, side, polygon, to_ring, winds, slants, value, floor):  # pragma: no cover
+    """Compiled body of :func:`side_margin`; side: (k,) bool mask."""
     k = slants.shape[0]
     reach = 0.0
     for j in range(polygon.shape[0]):
         reach = max(reach, np.sqrt(polygon[j, 0] * polygon[j, 0] + polygon[j, 1] * polygon[j, 1]))
+    height = np.abs(h)
     lipschitz = 0.0
-    for i in side:
-        lipschitz = max(lipschitz, abs(h[i]))
+    for i in range(x.shape[0]):
+        if side[i]:
+            lipschitz = max(lipschitz, height[i])
+    few = np.concatenate((_top(rho, side, SLIP_BOUND_POINTS), _top(height, side, SLIP_BOUND_POINTS)))
     # a projected point beyond the polygon's reach is outside by at least the difference
     lower = np.empty(k)
     for d in range(k):
@@ -172,31 +207,20 @@ def side_margin(x: np.ndarray, y: np.ndarray, h: np.ndarray, rho: np.ndarray, po
     """min(value, the side's margin), or a value below ``floor`` as soon as one is found (then
     not necessarily the smallest).
 
-    x, y, h, rho (k,) float64: vertices (module doc), of which the side is ``side`` (indices
-    or a (k,) mask; all if None); polygon (m + 1, 2) closed; to_ring: the polygon's distance
+    x, y, h, rho (k,) float64: vertices (module doc), of which the side is the (k,) bool
+    mask ``side`` (all if None); polygon (m + 1, 2) closed; to_ring: the polygon's distance
     from Z; slants (s, 2) (:func:`slide_slants`); winds: the polygon winds round Z (only then
     does |p| - to_ring bound a point's distance).
     Slides go best-first by a lower bound of their value and are skipped once the bound
-    reaches the value found: the farthest projection of a few points (the farthest from Z
-    and the highest over Pi) beyond the polygon's reach, and what an evaluated slide found
-    minus the side's largest |h| times the distance between the two slants. Equal to
-    ``min(value, outside_distances(...).min())`` bit for bit when it returns no value below
-    ``floor`` (tested).
+    reaches the value found: the farthest projection of a few points (about the
+    SLIP_BOUND_POINTS farthest from Z and as many highest over Pi) beyond the polygon's
+    reach, and what an evaluated slide found minus the side's largest |h| times the distance
+    between the two slants. Equal to ``min(value, outside_distances(...).min())`` bit for
+    bit when it returns no value below ``floor`` (tested).
     """
-    x, y, h = (np.ascontiguousarray(a, dtype=np.float64) for a in (x, y, h))
-    if side is None:
-        side = np.arange(len(x))
-    side = np.asarray(side)
-    side = np.flatnonzero(side) if side.dtype == bool else side.astype(np.int64)
-    if not len(side):
+    x, y, h, rho = (np.ascontiguousarray(a, dtype=np.float64) for a in (x, y, h, rho))
+    side = np.ones(len(x), dtype=bool) if side is None else np.ascontiguousarray(side, dtype=bool)
+    if not side.any():
         return float(value)
-    few = side[_extremes(rho[side], np.abs(h[side]), SLIP_BOUND_POINTS)]
-    return float(_side_margin(x, y, h, side, few, np.ascontiguousarray(polygon, dtype=np.float64), float(to_ring),
+    return float(_side_margin(x, y, h, rho, side, np.ascontiguousarray(polygon, dtype=np.float64), float(to_ring),
                               bool(winds), np.ascontiguousarray(slants, dtype=np.float64), float(value), float(floor)))
-
-
-def _extremes(a: np.ndarray, b: np.ndarray, k: int) -> np.ndarray:
-    """Indices of the k largest of a and of the k largest of b (sorted, unique; all if few)."""
-    if len(a) <= 2 * k:
-        return np.arange(len(a))
-    return np.unique(np.concatenate([np.argpartition(-a, k)[:k], np.argpartition(-b, k)[:k]]))
