@@ -70,7 +70,7 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
 from geocage.slip import SLIP_AZIMUTHS, SLIP_TILT_STEP, slide_slants  # noqa: F401 (re-exported)
-from geocage.slip import _side_margin
+from geocage.slip import _ring_margin
 
 RANKINGS = ("holdable", "paper")
 TIE_TOL = 1e-9    # scores this close are tied (then ordered by the next key)
@@ -217,27 +217,21 @@ class CutParity:
     @cached_property
     def _tree(self):
         """Breadth-first spanning forest: parent (n_total,), tree child of each mesh edge
-        (-1 off the tree), of every capped edge, and the vertex levels by depth."""
+        (-1 off the tree), of every capped edge, and the non-root vertices in breadth-first
+        order (parents before children)."""
         adjacency = self._adjacency
         label = self._components[1]
         parent = np.full(self.n_total, -1, dtype=np.int64)
         # one tree per component, rooted at its lowest vertex; vertices in no face stay roots
         _, roots = np.unique(label, return_index=True)
+        visits = [np.zeros(0, dtype=np.int64)]
         for root in roots[np.diff(adjacency.indptr)[roots] > 0]:
             visit, pred = breadth_first_order(adjacency, int(root), directed=False, return_predecessors=True)
             parent[visit[1:]] = pred[visit[1:]]
+            visits.append(visit[1:].astype(np.int64))
         e = self._all_edges
         child = np.where(parent[e[:, 1]] == e[:, 0], e[:, 1], np.where(parent[e[:, 0]] == e[:, 1], e[:, 0], -1))
-        # depth by pointer jumping (log of the depth rounds), then the vertices of each depth
-        depth = (parent >= 0).astype(np.int64)
-        up = np.where(parent >= 0, parent, np.arange(self.n_total))
-        while (up != up[up]).any():  # depth[v] counts the edges from v up to up[v]
-            depth += depth[up]
-            up = up[up]
-        order = np.argsort(depth, kind="stable")
-        cuts = np.searchsorted(depth[order], np.arange(1, int(depth.max()) + 2))
-        levels = [order[a:b] for a, b in zip(cuts[:-1], cuts[1:])]
-        return parent, child, levels
+        return parent, child, np.concatenate(visits)
 
     @cached_property
     def _homology(self):
@@ -316,18 +310,12 @@ class CutParity:
         """Side of every vertex of each separating closed curve's cut: (n_owners, n) bool,
         the parity of the curve's crossings along the tree path from the root (meaningful
         within the curve's component, for curves that separate it). Requires ``valid``."""
-        parent, tree_child, levels = self._tree
+        parent, tree_child, top_down = self._tree
         child = tree_child[self.edge_ids(edge_u, edge_w)]
         tree = child >= 0
         flips = np.zeros((n_owners, self.n_total), dtype=bool)
         flips[owner[tree], child[tree]] = True  # a curve crosses an edge at most once
-        return _propagate(self._top_down, parent, flips)[:, : self.n]
-
-    @cached_property
-    def _top_down(self) -> np.ndarray:
-        """The forest's non-root vertices, parents before children; (n_total - roots,) int64."""
-        levels = self._tree[2]  # depth 1, 2, ...
-        return np.concatenate(levels).astype(np.int64) if levels else np.zeros(0, dtype=np.int64)
+        return _propagate(top_down, parent, flips)[:, : self.n]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -522,20 +510,16 @@ class SlipMargins:
 
     def _margin(self, record: dict, floor: float = -np.inf) -> float:
         """The exact margin, or (when it is below ``floor``) a value of it below ``floor``: the
-        smaller side first (module doc; :func:`side_margin`)."""
+        smaller side first (module doc; :mod:`geocage.slip`)."""
         if record["margin"] is not None:
             return record["margin"]
         if record.get("below", np.inf) <= floor:
             return record["below"]
-        value = np.inf  # one side empty: the ring does not separate after all
-        if all(side.any() for side in record["sides"]):
-            polygon = self._polygon(record["p"])
-            for side in sorted(record["sides"], key=lambda side: int(side.sum())):
-                value = _side_margin(record["x"], record["y"], record["h"], record["radius"], side, polygon,
-                                     record["to_ring"], record["winds"], self.slants, value, floor)
-                if value < floor:
-                    record["below"] = value
-                    return value
+        value = _ring_margin(record["x"], record["y"], record["h"], record["radius"], *record["sides"],
+                             self._polygon(record["p"]), record["to_ring"], record["winds"], self.slants, floor)
+        if value < floor:
+            record["below"] = value
+            return value
         record["margin"] = value
         return value
 

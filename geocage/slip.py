@@ -201,6 +201,24 @@ def _side_margin(x, y, h, rho, side, polygon, to_ring, winds, slants, value, flo
                 lower[j] = max(lower[j], found - lipschitz * gap)
 
 
+@numba.njit(cache=True, nogil=True)
+def _ring_margin(x, y, h, rho, side_a, side_b, polygon, to_ring, winds, slants, floor):  # pragma: no cover
+    """The smaller over a ring's two sides (masks), the side with fewer vertices first (it is
+    most often the easier way out); inf when a side is empty (the ring does not separate);
+    a value below ``floor`` as soon as one is found."""
+    count_a, count_b = 0, 0
+    for i in range(side_a.shape[0]):
+        count_a += side_a[i]
+        count_b += side_b[i]
+    if count_a == 0 or count_b == 0:
+        return np.inf
+    first, second = (side_a, side_b) if count_a <= count_b else (side_b, side_a)
+    value = _side_margin(x, y, h, rho, first, polygon, to_ring, winds, slants, np.inf, floor)
+    if value < floor:
+        return value
+    return _side_margin(x, y, h, rho, second, polygon, to_ring, winds, slants, value, floor)
+
+
 def side_margin(x: np.ndarray, y: np.ndarray, h: np.ndarray, rho: np.ndarray, polygon: np.ndarray, to_ring: float,
                 slants: np.ndarray, value: float = np.inf, floor: float = -np.inf, winds: bool = True,
                 side: np.ndarray | None = None) -> float:
