@@ -67,10 +67,10 @@ from typing import Callable
 import numba
 import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
-from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
+from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
 
 from geocage.slip import SLIP_AZIMUTHS, SLIP_TILT_STEP, slide_slants  # noqa: F401 (re-exported)
-from geocage.slip import _ring_margin
+from geocage.slip import distance_from_origin, farthest, ring_margin
 
 RANKINGS = ("holdable", "paper")
 TIE_TOL = 1e-9    # scores this close are tied (then ordered by the next key)
@@ -219,19 +219,12 @@ class CutParity:
         """Breadth-first spanning forest: parent (n_total,), tree child of each mesh edge
         (-1 off the tree), of every capped edge, and the non-root vertices in breadth-first
         order (parents before children)."""
-        adjacency = self._adjacency
-        label = self._components[1]
-        parent = np.full(self.n_total, -1, dtype=np.int64)
         # one tree per component, rooted at its lowest vertex; vertices in no face stay roots
-        _, roots = np.unique(label, return_index=True)
-        visits = [np.zeros(0, dtype=np.int64)]
-        for root in roots[np.diff(adjacency.indptr)[roots] > 0]:
-            visit, pred = breadth_first_order(adjacency, int(root), directed=False, return_predecessors=True)
-            parent[visit[1:]] = pred[visit[1:]]
-            visits.append(visit[1:].astype(np.int64))
-        e = self._all_edges
+        _, roots = np.unique(self._components[1], return_index=True)
+        e = np.ascontiguousarray(self._all_edges, dtype=np.int64)
+        parent, visits = _bfs_forest(self.n_total, e, roots.astype(np.int64))
         child = np.where(parent[e[:, 1]] == e[:, 0], e[:, 1], np.where(parent[e[:, 0]] == e[:, 1], e[:, 0], -1))
-        return parent, child, np.concatenate(visits)
+        return parent, child, visits
 
     @cached_property
     def _homology(self):
@@ -319,6 +312,58 @@ class CutParity:
 
 
 @numba.njit(cache=True, nogil=True)
+def _bfs_forest(n, edges, roots):  # pragma: no cover - compiled
+    """Breadth-first spanning forest of the undirected graph on n vertices with edges (e, 2),
+    one tree from each root (int64 (r,)), neighbours in ascending order (the order of
+    scipy's breadth_first_order): parent (n,) (-1 at roots and unreached vertices) and the
+    reached non-root vertices in visiting order (parents before children)."""
+    start = np.zeros(n + 1, dtype=np.int64)
+    for i in range(edges.shape[0]):
+        start[edges[i, 0] + 1] += 1
+        start[edges[i, 1] + 1] += 1
+    for v in range(n):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    neighbours = np.empty(start[n], dtype=np.int64)
+    for i in range(edges.shape[0]):
+        u, w = edges[i, 0], edges[i, 1]
+        neighbours[fill[u]] = w
+        fill[u] += 1
+        neighbours[fill[w]] = u
+        fill[w] += 1
+    for v in range(n):
+        neighbours[start[v]:start[v + 1]].sort()
+    parent = np.full(n, -1, dtype=np.int64)
+    seen = np.zeros(n, dtype=np.bool_)
+    queue = np.empty(n, dtype=np.int64)
+    tail = 0
+    for root in roots:
+        if seen[root] or start[root] == start[root + 1]:
+            continue
+        seen[root] = True
+        head = tail
+        queue[tail] = root
+        tail += 1
+        while head < tail:
+            v = queue[head]
+            head += 1
+            for j in range(start[v], start[v + 1]):
+                w = neighbours[j]
+                if not seen[w]:
+                    seen[w] = True
+                    parent[w] = v
+                    queue[tail] = w
+                    tail += 1
+    order = np.empty(n, dtype=np.int64)
+    k = 0
+    for j in range(tail):
+        if parent[queue[j]] >= 0:
+            order[k] = queue[j]
+            k += 1
+    return parent, order[:k]
+
+
+@numba.njit(cache=True, nogil=True)
 def _propagate(order, parent, flips):  # pragma: no cover - compiled
     """side[:, v] = side[:, parent[v]] ^ flips[:, v] for v in ``order`` (parents first), roots
     False: each curve's crossing parity down the tree; flips (k, n) bool -> (k, n) bool."""
@@ -371,6 +416,8 @@ class SlipMargins:
     def __init__(self, vertices, edges, component, centres, axes, paths, non_separating, frames,
                  topology: CutParity | None = None, slip_cone: float = 0.0):
         self.slants = slide_slants(float(slip_cone))
+        vertices, centres, axes, *frames = (np.ascontiguousarray(a, dtype=np.float64)
+                                            for a in (vertices, centres, axes, *frames))
         self.vertices, self.edges, self.component = vertices, edges, component
         self.centres, self.axes, self.paths = centres, axes, paths
         self.non_separating = non_separating
@@ -424,45 +471,21 @@ class SlipMargins:
 
     def _make_block(self, reps: np.ndarray, names: list) -> None:
         sides = self._sides(reps)
-        k = len(reps)
-        frames = np.concatenate([self.e1[reps], self.e2[reps]], axis=0).T          # (3, 2k)
-        offset = np.concatenate([np.einsum("ij,ij->i", self.centres[reps], self.e1[reps]),
-                                 np.einsum("ij,ij->i", self.centres[reps], self.e2[reps])])
-        flat = np.ascontiguousarray((self.vertices @ frames - offset).T)        # (2k, n): x rows, then y rows
-        radius = np.sqrt(flat[:k] * flat[:k] + flat[k:] * flat[k:])             # (k, n)
-        height = np.ascontiguousarray((self.vertices @ self.axes[reps].T                # (k, n) over Pi
-                                       - np.einsum("ij,ij->i", self.centres[reps], self.axes[reps])).T)
-        to_ring = self._distance_from_centre(reps)
         if self._one_component:
             a_side, b_side = sides, ~sides
         else:
             members = self.component[None, :] == self.component[reps][:, None]    # (k, n)
             a_side, b_side = members & sides, members & ~sides
-        far_a = np.where(a_side, radius, -np.inf).max(axis=1)
-        far_b = np.where(b_side, radius, -np.inf).max(axis=1)
+        far = farthest(self.vertices, self.centres[reps], self.e1[reps], self.e2[reps], a_side, b_side)  # (k, 2)
+        to_ring = distance_from_origin(self.paths.ptr, reps, self.paths.plane_xy)  # (k,)
         winds = self.paths.swept[reps] >= TWO_PI - WIND_TOL
         # round Z a point within to_ring of Z is inside the ring, and one outside is at
         # most |x| - to_ring from it
-        bound = np.where(winds & np.isfinite(far_a) & np.isfinite(far_b),
-                         np.maximum(0.0, np.minimum(far_a, far_b) - to_ring), np.inf)
+        bound = np.where(winds & np.isfinite(far).all(axis=1),
+                         np.maximum(0.0, far.min(axis=1) - to_ring), np.inf)
         for i, name in enumerate(names):
-            self._rings[name] = {"p": int(reps[i]), "sides": (a_side[i], b_side[i]), "x": flat[i], "y": flat[k + i],
-                                 "h": height[i], "radius": radius[i], "to_ring": float(to_ring[i]),
+            self._rings[name] = {"p": int(reps[i]), "sides": (a_side[i], b_side[i]), "to_ring": float(to_ring[i]),
                                  "winds": bool(winds[i]), "bound": float(bound[i]), "margin": None}
-
-    def _distance_from_centre(self, reps: np.ndarray) -> np.ndarray:
-        """(k,) distance from Z (the origin of plane_xy) to each ring's polygon."""
-        paths = self.paths
-        start, stop = paths.ptr[reps], paths.ptr[reps + 1]
-        count = stop - start - 1  # segments
-        owner = np.repeat(np.arange(len(reps)), count)
-        first = np.repeat(start - (np.cumsum(count) - count), count) + np.arange(int(count.sum()))
-        a, b = paths.plane_xy[first], paths.plane_xy[first + 1]
-        ab = b - a
-        t = np.clip(-(a * ab).sum(axis=1) / np.maximum((ab ** 2).sum(axis=1), 1e-300), 0.0, 1.0)
-        out = np.full(len(reps), np.inf)
-        np.minimum.at(out, owner, np.linalg.norm(a + t[:, None] * ab, axis=1))
-        return out
 
     def _sides(self, reps: np.ndarray) -> np.ndarray:
         """(k, n) bool: each ring's side of every vertex."""
@@ -515,8 +538,9 @@ class SlipMargins:
             return record["margin"]
         if record.get("below", np.inf) <= floor:
             return record["below"]
-        value = _ring_margin(record["x"], record["y"], record["h"], record["radius"], *record["sides"],
-                             self._polygon(record["p"]), record["to_ring"], record["winds"], self.slants, floor)
+        p = record["p"]
+        value = ring_margin(self.vertices, self.centres[p], self.e1[p], self.e2[p], self.axes[p], *record["sides"],
+                            self._polygon(p), record["to_ring"], record["winds"], self.slants, floor)
         if value < floor:
             record["below"] = value
             return value

@@ -175,11 +175,11 @@ def _side_margin(x, y, h, rho, side, polygon, to_ring, winds, slants, value, flo
     # a projected point beyond the polygon's reach is outside by at least the difference
     lower = np.empty(k)
     for d in range(k):
-        far = 0.0
+        far = 0.0  # squared (sqrt is monotone and correctly rounded: the same maximum)
         for i in few:
             px, py = x[i] - slants[d, 0] * h[i], y[i] - slants[d, 1] * h[i]
-            far = max(far, np.sqrt(px * px + py * py))
-        lower[d] = far - reach
+            far = max(far, px * px + py * py)
+        lower[d] = np.sqrt(far) - reach
     todo = np.ones(k, dtype=np.bool_)
     while True:
         d, low = -1, np.inf
@@ -218,6 +218,99 @@ def _ring_margin(x, y, h, rho, side_a, side_b, polygon, to_ring, winds, slants, 
         return value
     return _side_margin(x, y, h, rho, second, polygon, to_ring, winds, slants, value, floor)
 
+
+
+@numba.njit(cache=True, nogil=True)
+def _gather(vertices, centre, e1, e2, axis, side):  # pragma: no cover - compiled
+    """x, y (in Pi's frame e1, e2 about Z), h (height over Pi along A) and rho = |(x, y)| of
+    the vertices in the mask ``side`` (n,), in index order: vertices (n, 3); centre, e1,
+    e2, axis (3,) -> four (count,) arrays."""
+    count = 0
+    for i in range(side.shape[0]):
+        count += side[i]
+    x, y, h, rho = np.empty(count), np.empty(count), np.empty(count), np.empty(count)
+    x0 = centre[0] * e1[0] + centre[1] * e1[1] + centre[2] * e1[2]
+    y0 = centre[0] * e2[0] + centre[1] * e2[1] + centre[2] * e2[2]
+    h0 = centre[0] * axis[0] + centre[1] * axis[1] + centre[2] * axis[2]
+    k = 0
+    for i in range(side.shape[0]):
+        if side[i]:
+            a, b, c = vertices[i, 0], vertices[i, 1], vertices[i, 2]
+            x[k] = a * e1[0] + b * e1[1] + c * e1[2] - x0
+            y[k] = a * e2[0] + b * e2[1] + c * e2[2] - y0
+            h[k] = a * axis[0] + b * axis[1] + c * axis[2] - h0
+            rho[k] = np.sqrt(x[k] * x[k] + y[k] * y[k])
+            k += 1
+    return x, y, h, rho
+
+
+@numba.njit(cache=True, nogil=True)
+def farthest(vertices, centres, e1, e2, side_a, side_b):  # pragma: no cover - compiled
+    """(k, 2): for each of k rings, the largest rho (as :func:`_plane_coordinates` computes
+    it) over the vertices of each side, -inf for an empty side. vertices (n, 3); centres,
+    e1, e2 (k, 3); side_a, side_b (k, n) bool. Nothing of size (k, n) is made."""
+    k, n = side_a.shape
+    out = np.full((k, 2), -np.inf)
+    for r in range(k):
+        x0 = centres[r, 0] * e1[r, 0] + centres[r, 1] * e1[r, 1] + centres[r, 2] * e1[r, 2]
+        y0 = centres[r, 0] * e2[r, 0] + centres[r, 1] * e2[r, 1] + centres[r, 2] * e2[r, 2]
+        far_a, far_b = -1.0, -1.0  # squared: sqrt is monotone and correctly rounded, so the same maximum
+        for i in range(n):
+            if side_a[r, i] or side_b[r, i]:
+                a, b, c = vertices[i, 0], vertices[i, 1], vertices[i, 2]
+                x = a * e1[r, 0] + b * e1[r, 1] + c * e1[r, 2] - x0
+                y = a * e2[r, 0] + b * e2[r, 1] + c * e2[r, 2] - y0
+                if side_a[r, i]:
+                    far_a = max(far_a, x * x + y * y)
+                else:
+                    far_b = max(far_b, x * x + y * y)
+        if far_a >= 0.0:
+            out[r, 0] = np.sqrt(far_a)
+        if far_b >= 0.0:
+            out[r, 1] = np.sqrt(far_b)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def distance_from_origin(ptr, rings, plane_xy):  # pragma: no cover - compiled
+    """(k,) the distance from Z (the origin of Pi) to each ring's polygon: ring r is
+    plane_xy[ptr[rings[r]]:ptr[rings[r] + 1]] (a polyline (m + 1, 2); closed rings repeat
+    their first point last); inf for a ring of fewer than two points."""
+    out = np.full(rings.shape[0], np.inf)
+    for r in range(rings.shape[0]):
+        start, stop = ptr[rings[r]], ptr[rings[r] + 1]
+        nearest = np.inf
+        for j in range(start, stop - 1):
+            ax, ay = plane_xy[j, 0], plane_xy[j, 1]
+            abx, aby = plane_xy[j + 1, 0] - ax, plane_xy[j + 1, 1] - ay
+            t = min(max(-(ax * abx + ay * aby) / max(abx * abx + aby * aby, 1e-300), 0.0), 1.0)
+            px, py = ax + t * abx, ay + t * aby
+            nearest = min(nearest, np.sqrt(px * px + py * py))
+        out[r] = nearest
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def ring_margin(vertices, centre, e1, e2, axis, side_a, side_b, polygon, to_ring, winds, slants,
+                floor):  # pragma: no cover - compiled
+    """:func:`_ring_margin` of the ring in the plane through ``centre`` with frame e1, e2 and
+    normal ``axis`` (3,) each, its sides the masks side_a, side_b (n,) of vertices (n, 3),
+    the same value bit for bit: each side's plane coordinates are gathered here, for its
+    own vertices only and only when that side is reached, and not kept."""
+    count_a, count_b = 0, 0
+    for i in range(side_a.shape[0]):
+        count_a += side_a[i]
+        count_b += side_b[i]
+    if count_a == 0 or count_b == 0:
+        return np.inf
+    value = np.inf
+    for side in (side_a, side_b) if count_a <= count_b else (side_b, side_a):
+        x, y, h, rho = _gather(vertices, centre, e1, e2, axis, side)
+        value = _side_margin(x, y, h, rho, np.ones(x.shape[0], dtype=np.bool_), polygon, to_ring, winds, slants,
+                             value, floor)
+        if value < floor:
+            return value
+    return value
 
 def side_margin(x: np.ndarray, y: np.ndarray, h: np.ndarray, rho: np.ndarray, polygon: np.ndarray, to_ring: float,
                 slants: np.ndarray, value: float = np.inf, floor: float = -np.inf, winds: bool = True,

@@ -352,3 +352,27 @@ def test_ring_records_made_in_blocks_equal_one_block(monkeypatch):
     assert np.array_equal(whole._margins.upper_bounds(closed), blocked._margins.upper_bounds(closed))
     assert np.array_equal(whole._margins(closed), blocked._margins(closed))
     assert np.array_equal(whole.best_circle(5), blocked.best_circle(5))
+
+
+def test_breadth_first_forest_equals_scipy():
+    """CutParity's compiled spanning forest is scipy's breadth_first_order, tree by tree:
+    the same parents and the same visiting order (isolated vertices stay roots)."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import breadth_first_order
+
+    rng = np.random.default_rng(3)
+    n = 60
+    edges = np.unique(np.sort(rng.integers(0, 50, (90, 2)), axis=1), axis=0)
+    edges = edges[edges[:, 0] != edges[:, 1]].astype(np.int64)  # vertices 50..59 isolated
+    both = (np.r_[edges[:, 0], edges[:, 1]], np.r_[edges[:, 1], edges[:, 0]])
+    adjacency = csr_matrix((np.ones(2 * len(edges)), both), shape=(n, n))
+    _, label = ranking.connected_components(adjacency, directed=False)
+    _, roots = np.unique(label, return_index=True)
+    parent, order = ranking._bfs_forest(n, edges, roots.astype(np.int64))
+    expected_parent, visits = np.full(n, -1), []
+    for root in roots[np.diff(adjacency.indptr)[roots] > 0]:
+        visit, pred = breadth_first_order(adjacency, int(root), directed=False, return_predecessors=True)
+        expected_parent[visit[1:]] = pred[visit[1:]]
+        visits.extend(visit[1:].tolist())
+    assert np.array_equal(parent, expected_parent) and order.tolist() == visits
+    assert len(roots) > 10  # several trees and isolated vertices were exercised
