@@ -70,7 +70,7 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
 
 from geocage.slip import SLIP_AZIMUTHS, SLIP_TILT_STEP, slide_slants  # noqa: F401 (re-exported)
-from geocage.slip import distance_from_origin, farthest, ring_margin
+from geocage.slip import distance_from_origin, farthest, ring_margin, ring_sides
 
 RANKINGS = ("holdable", "paper")
 TIE_TOL = 1e-9    # scores this close are tied (then ordered by the next key)
@@ -303,12 +303,27 @@ class CutParity:
         """Side of every vertex of each separating closed curve's cut: (n_owners, n) bool,
         the parity of the curve's crossings along the tree path from the root (meaningful
         within the curve's component, for curves that separate it). Requires ``valid``."""
-        parent, tree_child, top_down = self._tree
-        child = tree_child[self.edge_ids(edge_u, edge_w)]
-        tree = child >= 0
+        parent, _, top_down = self._tree
+        ptr, children = self.crossed_tree_edges(owner, edge_u, edge_w, n_owners)
         flips = np.zeros((n_owners, self.n_total), dtype=bool)
-        flips[owner[tree], child[tree]] = True  # a curve crosses an edge at most once
+        flips[np.repeat(np.arange(n_owners), np.diff(ptr)), children] = True
         return _propagate(top_down, parent, flips)[:, : self.n]
+
+    def crossed_tree_edges(self, owner: np.ndarray, edge_u: np.ndarray, edge_w: np.ndarray,
+                           n_owners: int) -> tuple[np.ndarray, np.ndarray]:
+        """The tree edges each curve crosses, by their child vertex: curve i's are
+        children[ptr[i]:ptr[i + 1]] (a curve crosses an edge at most once); (n_owners + 1,)
+        and (c,) int64. Crossings given as owner (t,) (sorted) and the crossed edges."""
+        child = self._tree[1][self.edge_ids(edge_u, edge_w)]
+        tree = child >= 0
+        ptr = np.concatenate([[0], np.cumsum(np.bincount(owner[tree], minlength=n_owners))]).astype(np.int64)
+        return ptr, np.ascontiguousarray(child[tree], dtype=np.int64)
+
+    @property
+    def tree_order(self) -> tuple[np.ndarray, np.ndarray]:
+        """The spanning forest's parent (n_total,) and its non-root vertices, parents first."""
+        parent, _, top_down = self._tree
+        return parent, top_down
 
 
 @numba.njit(cache=True, nogil=True)
@@ -424,9 +439,8 @@ class SlipMargins:
         self.e1, self.e2 = frames
         self.topology = topology if topology is not None and topology.valid else None
         n = len(vertices)
-        self._one_component = bool(n) and bool((component == component[0]).all())
         self.edge_keys = edges[:, 0] * n + edges[:, 1]
-        self._rings: dict = {}  # ring key -> record (sides, projected points, bound, margin)
+        self._rings: dict = {}  # ring key -> record (sides, their sizes, bound, margin)
         self._ring_of: dict = {}  # centre -> ring key
         # a ring is one piece of one plane: its plane and its lowest crossed edge identify it
         self._cross_keys = np.minimum(paths.edge_u, paths.edge_w) * n + np.maximum(paths.edge_u, paths.edge_w)
@@ -470,13 +484,19 @@ class SlipMargins:
             self._make_block(reps[start:start + block], names[start:start + block])
 
     def _make_block(self, reps: np.ndarray, names: list) -> None:
-        sides = self._sides(reps)
-        if self._one_component:
-            a_side, b_side = sides, ~sides
+        rows, index = self._crossings(reps)
+        centres, e1, e2 = self.centres[reps], self.e1[reps], self.e2[reps]
+        if self.topology is not None:  # sides, their reach and sizes in one compiled pass
+            ptr, children = self.topology.crossed_tree_edges(rows, self.paths.edge_u[index],
+                                                             self.paths.edge_w[index], len(reps))
+            a_side, b_side, far, counts = ring_sides(*self.topology.tree_order, ptr, children, self.component,
+                                                     self.component[reps], self.vertices, centres, e1, e2)
         else:
+            sides = self._cut_components(reps, rows, index)
             members = self.component[None, :] == self.component[reps][:, None]    # (k, n)
             a_side, b_side = members & sides, members & ~sides
-        far = farthest(self.vertices, self.centres[reps], self.e1[reps], self.e2[reps], a_side, b_side)  # (k, 2)
+            far = farthest(self.vertices, centres, e1, e2, a_side, b_side)  # (k, 2)
+            counts = np.stack([a_side.sum(axis=1), b_side.sum(axis=1)], axis=1)
         to_ring = distance_from_origin(self.paths.ptr, reps, self.paths.plane_xy)  # (k,)
         winds = self.paths.swept[reps] >= TWO_PI - WIND_TOL
         # round Z a point within to_ring of Z is inside the ring, and one outside is at
@@ -484,18 +504,23 @@ class SlipMargins:
         bound = np.where(winds & np.isfinite(far).all(axis=1),
                          np.maximum(0.0, far.min(axis=1) - to_ring), np.inf)
         for i, name in enumerate(names):
-            self._rings[name] = {"p": int(reps[i]), "sides": (a_side[i], b_side[i]), "to_ring": float(to_ring[i]),
+            self._rings[name] = {"p": int(reps[i]), "sides": (a_side[i], b_side[i]),
+                                 "counts": (int(counts[i, 0]), int(counts[i, 1])), "to_ring": float(to_ring[i]),
                                  "winds": bool(winds[i]), "bound": float(bound[i]), "margin": None}
 
-    def _sides(self, reps: np.ndarray) -> np.ndarray:
-        """(k, n) bool: each ring's side of every vertex."""
+    def _crossings(self, reps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The crossings of the rings of centres reps (k,), each once (a loop's last one
+        repeats its first): their ring (t,) and their rows in the paths (t,)."""
         paths = self.paths
-        stops = paths.ptr[reps + 1] - paths.closed[reps]  # a loop's last crossing repeats its first
-        count = stops - paths.ptr[reps]
+        count = paths.ptr[reps + 1] - paths.closed[reps] - paths.ptr[reps]
         rows = np.repeat(np.arange(len(reps)), count)
         index = np.repeat(paths.ptr[reps] - (np.cumsum(count) - count), count) + np.arange(int(count.sum()))
-        if self.topology is not None:
-            return self.topology.sides(rows, paths.edge_u[index], paths.edge_w[index], len(reps))
+        return rows, index
+
+    def _cut_components(self, reps: np.ndarray, rows: np.ndarray, index: np.ndarray) -> np.ndarray:
+        """(k, n) bool: each ring's side of every vertex, by the connected components of the
+        edge graph without the ring's crossed edges (where no CutParity is valid)."""
+        paths = self.paths
         n = len(self.vertices)
         out = np.zeros((len(reps), n), dtype=bool)
         for i in range(len(reps)):
@@ -540,7 +565,7 @@ class SlipMargins:
             return record["below"]
         p = record["p"]
         value = ring_margin(self.vertices, self.centres[p], self.e1[p], self.e2[p], self.axes[p], *record["sides"],
-                            self._polygon(p), record["to_ring"], record["winds"], self.slants, floor)
+                            *record["counts"], self._polygon(p), record["to_ring"], record["winds"], self.slants, floor)
         if value < floor:
             record["below"] = value
             return value

@@ -12,7 +12,14 @@ The margin of a side is min over slants of max over the side's projected vertice
 the polygon of their distance to it (0 when none is outside). :func:`side_margin` finds it
 best-first and exactly with a compiled kernel (numba): every value it returns is a distance
 that the plain numpy reference (:func:`outside_distances`, kept for tests) computes with
-the same float operations in the same order.
+the same float operations in the same order. Round Z a point is tested only if it can be
+farther outside than the largest distance found: at most |p| - (the polygon's nearest
+radius in p's angular sector) (:func:`_sector_radii`).
+
+A ring's margin is the smaller of its two sides' (:func:`ring_margin`, from the mesh's 3D
+vertices, each side's plane coordinates gathered only when it is reached);
+:func:`ring_sides` splits the vertices of many rings into their sides, with each side's
+farthest vertex from Z (the lazy ranking's upper bound) and its size.
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ import numpy as np
 SLIP_TILT_STEP = 10.0  # degrees between the tilts of the slide directions tried (holdable, slip_cone > 0)
 SLIP_AZIMUTHS = 12     # slide directions tried at each tilt, evenly round A
 SLIP_BOUND_POINTS = 32  # a side's farthest and highest points that bound its slides from below
+SECTORS = 64  # angular sectors round Z of a ring's nearest-radius table (the slides' shortcut)
 
 
 def slide_slants(cone_deg: float) -> np.ndarray:
@@ -107,12 +115,55 @@ def _beyond(px, py, polygon, best):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
-def _slide(x, y, h, sx, sy, first, side, polygon, to_ring, winds, limit):  # pragma: no cover - compiled
+def _sector(px, py):  # pragma: no cover - compiled
+    """The sector (0 .. SECTORS - 1) of the direction (px, py) != 0, by its pseudo-angle
+    (|y| / (|x| + |y|) per quadrant, in [0, 4): monotone in the angle, no arctan)."""
+    q = abs(py) / (abs(px) + abs(py))
+    if py >= 0.0:
+        t = q if px >= 0.0 else 2.0 - q
+    else:
+        t = 2.0 + q if px < 0.0 else 4.0 - q
+    return min(int(t * (SECTORS / 4.0)), SECTORS - 1)
+
+
+@numba.njit(cache=True, nogil=True)
+def _sector_radii(polygon, to_ring):  # pragma: no cover - compiled
+    """(SECTORS,) for a polygon round Z: in each sector, a lower bound of the distance from Z
+    of the polygon's points in that sector (every segment's distance from Z, entered in the
+    sectors it spans and one more on each side, against rounding); to_ring where no segment
+    enters. A ray from Z to a point p outside meets the polygon at some q in p's sector, so
+    p is at most |p| - radii[sector(p)] from the polygon."""
+    radii = np.full(SECTORS, np.inf)
+    for j in range(polygon.shape[0] - 1):
+        ax, ay = polygon[j, 0], polygon[j, 1]
+        bx, by = polygon[j + 1, 0], polygon[j + 1, 1]
+        abx, aby = bx - ax, by - ay
+        t = min(max(-(ax * abx + ay * aby) / max(abx * abx + aby * aby, 1e-300), 0.0), 1.0)
+        cx, cy = ax + t * abx, ay + t * aby
+        nearest = np.sqrt(cx * cx + cy * cy)
+        cross = ax * by - ay * bx
+        if cross == 0.0 or (ax == 0.0 and ay == 0.0) or (bx == 0.0 and by == 0.0):
+            for k in range(SECTORS):  # along a ray, or through Z: every sector
+                radii[k] = min(radii[k], nearest)
+            continue
+        low, high = _sector(ax, ay), _sector(bx, by)
+        if cross < 0.0:  # clockwise from a to b: counter-clockwise from b to a
+            low, high = high, low
+        for k in range(-1, (high - low) % SECTORS + 2):
+            radii[(low + k) % SECTORS] = min(radii[(low + k) % SECTORS], nearest)
+    for k in range(SECTORS):
+        if radii[k] == np.inf:
+            radii[k] = to_ring
+    return radii
+
+
+@numba.njit(cache=True, nogil=True)
+def _slide(x, y, h, sx, sy, first, side, polygon, radii, winds, limit):  # pragma: no cover - compiled
     """The largest outside distance of the side's points (mask ``side``) projected with slant
     (sx, sy), or, as soon as one reaches ``limit``, a value >= limit. Round Z (``winds``) a
-    point within to_ring + best of Z cannot beat best (it is at most |p| - to_ring from the
-    polygon), so only the others are tested; the points ``first`` (indices: the farthest and
-    highest) go first, so that best grows early."""
+    point p with |p| - radii[sector(p)] <= best cannot beat best (:func:`_sector_radii`), so
+    only the others are tested; the points ``first`` (indices: the farthest and highest) go
+    first, so that best grows early."""
     best = 0.0
     for sweep in range(2):
         count = first.shape[0] if sweep == 0 else x.shape[0]
@@ -121,8 +172,10 @@ def _slide(x, y, h, sx, sy, first, side, polygon, to_ring, winds, limit):  # pra
             if sweep == 1 and not side[i]:
                 continue
             px, py = x[i] - sx * h[i], y[i] - sy * h[i]
-            if winds and np.sqrt(px * px + py * py) - to_ring <= best:
-                continue
+            if winds:
+                r = np.sqrt(px * px + py * py)
+                if r == 0.0 or r - radii[_sector(px, py)] <= best:
+                    continue
             distance = _beyond(px, py, polygon, best)
             if distance > best:
                 best = distance
@@ -172,6 +225,7 @@ def _side_margin(x, y, h, rho, side, polygon, to_ring, winds, slants, value, flo
         if side[i]:
             lipschitz = max(lipschitz, height[i])
     few = np.concatenate((_top(rho, side, SLIP_BOUND_POINTS), _top(height, side, SLIP_BOUND_POINTS)))
+    radii = _sector_radii(polygon, to_ring) if winds else np.zeros(SECTORS)
     # a projected point beyond the polygon's reach is outside by at least the difference
     lower = np.empty(k)
     for d in range(k):
@@ -189,7 +243,7 @@ def _side_margin(x, y, h, rho, side, polygon, to_ring, winds, slants, value, flo
         if d < 0 or low >= value:
             return value  # every slide left is outside by at least value
         todo[d] = False
-        found = _slide(x, y, h, slants[d, 0], slants[d, 1], few, side, polygon, to_ring, winds, value)
+        found = _slide(x, y, h, slants[d, 0], slants[d, 1], few, side, polygon, radii, winds, value)
         value = min(value, found)
         if value < floor:
             return value
@@ -202,32 +256,10 @@ def _side_margin(x, y, h, rho, side, polygon, to_ring, winds, slants, value, flo
 
 
 @numba.njit(cache=True, nogil=True)
-def _ring_margin(x, y, h, rho, side_a, side_b, polygon, to_ring, winds, slants, floor):  # pragma: no cover
-    """The smaller over a ring's two sides (masks), the side with fewer vertices first (it is
-    most often the easier way out); inf when a side is empty (the ring does not separate);
-    a value below ``floor`` as soon as one is found."""
-    count_a, count_b = 0, 0
-    for i in range(side_a.shape[0]):
-        count_a += side_a[i]
-        count_b += side_b[i]
-    if count_a == 0 or count_b == 0:
-        return np.inf
-    first, second = (side_a, side_b) if count_a <= count_b else (side_b, side_a)
-    value = _side_margin(x, y, h, rho, first, polygon, to_ring, winds, slants, np.inf, floor)
-    if value < floor:
-        return value
-    return _side_margin(x, y, h, rho, second, polygon, to_ring, winds, slants, value, floor)
-
-
-
-@numba.njit(cache=True, nogil=True)
-def _gather(vertices, centre, e1, e2, axis, side):  # pragma: no cover - compiled
+def _gather(vertices, centre, e1, e2, axis, side, count):  # pragma: no cover - compiled
     """x, y (in Pi's frame e1, e2 about Z), h (height over Pi along A) and rho = |(x, y)| of
-    the vertices in the mask ``side`` (n,), in index order: vertices (n, 3); centre, e1,
-    e2, axis (3,) -> four (count,) arrays."""
-    count = 0
-    for i in range(side.shape[0]):
-        count += side[i]
+    the ``count`` vertices in the mask ``side`` (n,), in index order: vertices (n, 3);
+    centre, e1, e2, axis (3,) -> four (count,) arrays."""
     x, y, h, rho = np.empty(count), np.empty(count), np.empty(count), np.empty(count)
     x0 = centre[0] * e1[0] + centre[1] * e1[1] + centre[2] * e1[2]
     y0 = centre[0] * e2[0] + centre[1] * e2[1] + centre[2] * e2[2]
@@ -246,8 +278,8 @@ def _gather(vertices, centre, e1, e2, axis, side):  # pragma: no cover - compile
 
 @numba.njit(cache=True, nogil=True)
 def farthest(vertices, centres, e1, e2, side_a, side_b):  # pragma: no cover - compiled
-    """(k, 2): for each of k rings, the largest rho (as :func:`_plane_coordinates` computes
-    it) over the vertices of each side, -inf for an empty side. vertices (n, 3); centres,
+    """(k, 2): for each of k rings, the largest rho (as :func:`_gather` computes it) over
+    the vertices of each side, -inf for an empty side. vertices (n, 3); centres,
     e1, e2 (k, 3); side_a, side_b (k, n) bool. Nothing of size (k, n) is made."""
     k, n = side_a.shape
     out = np.full((k, 2), -np.inf)
@@ -272,6 +304,54 @@ def farthest(vertices, centres, e1, e2, side_a, side_b):  # pragma: no cover - c
 
 
 @numba.njit(cache=True, nogil=True)
+def ring_sides(parent, order, ptr, children, labels, ring_labels, vertices, centres, e1, e2):  # pragma: no cover
+    """Both sides of k rings, with :func:`farthest`'s reach and their sizes, in one pass per
+    ring and without a (k, n_total) array of flips: a vertex's side is the parity of the
+    ring's crossings on its spanning-tree path from the root (:class:`geocage.ranking.CutParity`).
+
+    parent (N,) and order (t,) the tree (N >= n: the capped mesh's vertices too; order has
+    the non-root vertices, parents first); ring r crosses the tree edges above the vertices
+    children[ptr[r]:ptr[r + 1]]; labels (n,) the vertices' components and ring_labels (k,)
+    each ring's (a side keeps its ring's component only); vertices (n, 3); centres, e1, e2
+    (k, 3). Returns side_a (odd parity), side_b (k, n) bool, far (k, 2) as :func:`farthest`
+    and counts (k, 2) int64."""
+    k, n = ptr.shape[0] - 1, labels.shape[0]
+    side_a, side_b = np.zeros((k, n), dtype=np.bool_), np.zeros((k, n), dtype=np.bool_)
+    far, counts = np.full((k, 2), -np.inf), np.zeros((k, 2), dtype=np.int64)
+    flip, parity = np.zeros(parent.shape[0], dtype=np.bool_), np.zeros(parent.shape[0], dtype=np.bool_)
+    for r in range(k):
+        for j in range(ptr[r], ptr[r + 1]):
+            flip[children[j]] = True
+        for v in order:
+            parity[v] = parity[parent[v]] ^ flip[v]
+        for j in range(ptr[r], ptr[r + 1]):
+            flip[children[j]] = False
+        x0 = centres[r, 0] * e1[r, 0] + centres[r, 1] * e1[r, 1] + centres[r, 2] * e1[r, 2]
+        y0 = centres[r, 0] * e2[r, 0] + centres[r, 1] * e2[r, 1] + centres[r, 2] * e2[r, 2]
+        far_a, far_b, count_a, count_b = -1.0, -1.0, 0, 0  # squared, as in farthest
+        for i in range(n):
+            if labels[i] != ring_labels[r]:
+                continue
+            a, b, c = vertices[i, 0], vertices[i, 1], vertices[i, 2]
+            x = a * e1[r, 0] + b * e1[r, 1] + c * e1[r, 2] - x0
+            y = a * e2[r, 0] + b * e2[r, 1] + c * e2[r, 2] - y0
+            if parity[i]:
+                side_a[r, i] = True
+                count_a += 1
+                far_a = max(far_a, x * x + y * y)
+            else:
+                side_b[r, i] = True
+                count_b += 1
+                far_b = max(far_b, x * x + y * y)
+        if far_a >= 0.0:
+            far[r, 0] = np.sqrt(far_a)
+        if far_b >= 0.0:
+            far[r, 1] = np.sqrt(far_b)
+        counts[r, 0], counts[r, 1] = count_a, count_b
+    return side_a, side_b, far, counts
+
+
+@numba.njit(cache=True, nogil=True)
 def distance_from_origin(ptr, rings, plane_xy):  # pragma: no cover - compiled
     """(k,) the distance from Z (the origin of Pi) to each ring's polygon: ring r is
     plane_xy[ptr[rings[r]]:ptr[rings[r] + 1]] (a polyline (m + 1, 2); closed rings repeat
@@ -291,26 +371,31 @@ def distance_from_origin(ptr, rings, plane_xy):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
-def ring_margin(vertices, centre, e1, e2, axis, side_a, side_b, polygon, to_ring, winds, slants,
+def ring_margin(vertices, centre, e1, e2, axis, side_a, side_b, count_a, count_b, polygon, to_ring, winds, slants,
                 floor):  # pragma: no cover - compiled
-    """:func:`_ring_margin` of the ring in the plane through ``centre`` with frame e1, e2 and
-    normal ``axis`` (3,) each, its sides the masks side_a, side_b (n,) of vertices (n, 3),
-    the same value bit for bit: each side's plane coordinates are gathered here, for its
-    own vertices only and only when that side is reached, and not kept."""
-    count_a, count_b = 0, 0
-    for i in range(side_a.shape[0]):
-        count_a += side_a[i]
-        count_b += side_b[i]
+    """The slip margin of a ring: the smaller over its two sides of :func:`side_margin`, the
+    side with fewer vertices first (most often the easier way out); inf when a side is
+    empty (the ring does not separate); a value below ``floor`` as soon as one is found.
+
+    The ring lies in the plane through ``centre`` with frame e1, e2 and normal ``axis`` (3,)
+    each; its sides are the masks side_a, side_b (n,) of vertices (n, 3), with count_a and
+    count_b vertices. Each side's plane coordinates are gathered here, for its own
+    vertices only and only when that side is reached, and not kept."""
     if count_a == 0 or count_b == 0:
         return np.inf
     value = np.inf
-    for side in (side_a, side_b) if count_a <= count_b else (side_b, side_a):
-        x, y, h, rho = _gather(vertices, centre, e1, e2, axis, side)
-        value = _side_margin(x, y, h, rho, np.ones(x.shape[0], dtype=np.bool_), polygon, to_ring, winds, slants,
+    if count_a <= count_b:
+        order = ((side_a, count_a), (side_b, count_b))
+    else:
+        order = ((side_b, count_b), (side_a, count_a))
+    for side, count in order:
+        x, y, h, rho = _gather(vertices, centre, e1, e2, axis, side, count)
+        value = _side_margin(x, y, h, rho, np.ones(count, dtype=np.bool_), polygon, to_ring, winds, slants,
                              value, floor)
         if value < floor:
             return value
     return value
+
 
 def side_margin(x: np.ndarray, y: np.ndarray, h: np.ndarray, rho: np.ndarray, polygon: np.ndarray, to_ring: float,
                 slants: np.ndarray, value: float = np.inf, floor: float = -np.inf, winds: bool = True,
@@ -321,7 +406,7 @@ def side_margin(x: np.ndarray, y: np.ndarray, h: np.ndarray, rho: np.ndarray, po
     x, y, h, rho (k,) float64: vertices (module doc), of which the side is the (k,) bool
     mask ``side`` (all if None); polygon (m + 1, 2) closed; to_ring: the polygon's distance
     from Z; slants (s, 2) (:func:`slide_slants`); winds: the polygon winds round Z (only then
-    does |p| - to_ring bound a point's distance).
+    does |p| - the polygon's nearest radius in p's sector bound a point's distance).
     Slides go best-first by a lower bound of their value and are skipped once the bound
     reaches the value found: the farthest projection of a few points (about the
     SLIP_BOUND_POINTS farthest from Z and as many highest over Pi) beyond the polygon's

@@ -376,3 +376,26 @@ def test_breadth_first_forest_equals_scipy():
         visits.extend(visit[1:].tolist())
     assert np.array_equal(parent, expected_parent) and order.tolist() == visits
     assert len(roots) > 10  # several trees and isolated vertices were exercised
+
+
+def test_ring_sides_down_the_tree_equal_the_cut_graph_components():
+    """SlipMargins' compiled sides (crossing parity down CutParity's tree, with each side's
+    reach and size) against cutting the edge graph along each ring, on two components (a
+    dumbbell and a cone beside it): the same sides, bounds and margins, exactly."""
+    bar, bar_faces = dumbbell()
+    tip, tip_faces = cone()
+    vertices = np.vstack([bar, tip + [0.0, 3.0, 0.0]])
+    faces = np.vstack([bar_faces, tip_faces + len(bar)])
+    result = score_mesh(vertices, faces, 0.5)
+    fast = result._margins
+    assert fast.topology is not None and len(np.unique(fast.component)) == 2
+    slow = ranking.SlipMargins(fast.vertices, fast.edges, fast.component, fast.centres, fast.axes, fast.paths,
+                               fast.non_separating, (fast.e1, fast.e2), None, slip_cone=60.0)
+    closed = np.nonzero(fast.paths.closed & ~fast.non_separating)[0]
+    assert len(closed) > 20 and len(np.unique(fast.component[closed])) == 2
+    assert np.array_equal(fast.upper_bounds(closed), slow.upper_bounds(closed))
+    assert np.array_equal(fast(closed), slow(closed))
+    for a, b in zip(fast._records(closed), slow._records(closed)):  # the same two sides, in either order
+        pairs = [(a["sides"], a["counts"]), (a["sides"][::-1], a["counts"][::-1])]
+        assert any(all(np.array_equal(x, y) for x, y in zip(sides, b["sides"])) and counts == b["counts"]
+                   for sides, counts in pairs)

@@ -105,13 +105,14 @@ def test_ring_margin_of_3d_vertices_equals_the_definition_over_both_sides(seed):
     x, y, h, rho = _plane(vertices, centre, e1, e2, axis)
     exact = min(slip.outside_distances(x[s], y[s], h[s], polygon, slants).min() for s in (side_a, side_b))
     assert slip.point_in_polygon(np.zeros((1, 2)), polygon)[0]  # it winds round Z: the radius shortcut holds
-    args = (vertices, centre, e1, e2, axis, side_a, side_b, polygon, _to_ring(polygon), True, slants)
+    counts = (int(side_a.sum()), int(side_b.sum()))
+    args = (vertices, centre, e1, e2, axis, side_a, side_b, *counts, polygon, _to_ring(polygon), True, slants)
     assert slip.ring_margin(*args, -np.inf) == exact
     assert slip.ring_margin(*args, exact / 2) == exact
     if exact > 0:
         got = slip.ring_margin(*args, 2 * exact)
         assert exact <= got < 2 * exact
-    assert slip.ring_margin(*args[:5], side_a, np.zeros(n, dtype=bool), *args[7:], -np.inf) == np.inf
+    assert slip.ring_margin(*args[:5], side_a, np.zeros(n, dtype=bool), counts[0], 0, *args[9:], -np.inf) == np.inf
 
 
 def test_farthest_and_distance_from_origin_equal_numpy():
@@ -137,3 +138,33 @@ def test_farthest_and_distance_from_origin_equal_numpy():
     got = slip.distance_from_origin(ptr, rings, plane_xy)
     assert np.allclose(got[[0, 1, 3]], [_to_ring(polygons[r]) for r in (4, 0, 2)], rtol=0, atol=1e-15)
     assert got[2] == np.inf  # a single point: no segment
+
+
+@pytest.mark.parametrize("seed", range(16))
+def test_sector_radii_bound_how_far_a_point_is_outside(seed):
+    """The slides' shortcut: round Z, a point p is inside where |p| < radii[sector(p)] and
+    otherwise at most |p| - radii[sector(p)] from the polygon, for star-shaped polygons
+    and for tangled ones (corners in random order) that still hold Z by the even-odd rule."""
+    rng = np.random.default_rng(200 + seed)
+    polygon = _ring(rng, int(rng.integers(5, 60)), wobble=0.6)
+    if seed % 2:
+        while True:
+            corners = rng.uniform(-2.0, 2.0, (int(rng.integers(4, 30)), 2))
+            polygon = np.vstack([corners, corners[:1]])
+            if slip.point_in_polygon(np.zeros((1, 2)), polygon)[0]:
+                break
+    radii = slip._sector_radii(polygon, _to_ring(polygon))
+    points = rng.uniform(-3.0, 3.0, (3000, 2))
+    inside = slip.point_in_polygon(points, polygon)
+    distance = slip.distance_to_polygon(points, polygon)
+    sector = np.array([slip._sector(px, py) for px, py in points])
+    slack = np.hypot(points[:, 0], points[:, 1]) - radii[sector]
+    assert (distance[~inside] <= slack[~inside] + 1e-12).all()
+    assert inside[slack < 0].all()
+    assert (radii >= _to_ring(polygon) - 1e-15).all()
+
+
+def test_sectors_follow_the_angle():
+    angle = np.linspace(0.0, 2.0 * np.pi, 5000, endpoint=False)
+    sector = np.array([slip._sector(np.cos(a), np.sin(a)) for a in angle])
+    assert sector[0] == 0 and (np.diff(sector) >= 0).all() and set(sector.tolist()) == set(range(slip.SECTORS))
