@@ -18,13 +18,16 @@ import signal
 import sys
 from pathlib import Path
 
-from geocage.cache import Store
-from geocage.params import PROJECT_ROOT, ParamsError, load_params
-from geocage.cluster import check_workers
-from geocage.provenance import now, run_record, write_json
-from geocage.status import Explainer, plan_states
-from geocage.workflow import STAGES, Terminated, build_graph, entity_path, merge_object_recordings, parse_where, \
-    publish_reports, relative, run_graph, select, summary_lines
+from geocage.reporting.entities import entity_path
+from geocage.workflow.cache import Store
+from geocage.workflow.cluster import check_workers
+from geocage.workflow.graph import STAGES, build_graph
+from geocage.workflow.params import PROJECT_ROOT, ParamsError, load_params
+from geocage.workflow.provenance import now, run_record, write_json
+from geocage.workflow.publish import merge_object_recordings, publish_reports, relative
+from geocage.workflow.run import Terminated, run_graph, summary_lines
+from geocage.workflow.selection import parse_where, select
+from geocage.workflow.status import Explainer, plan_states
 
 
 def _add_experiment_args(parser: argparse.ArgumentParser) -> None:

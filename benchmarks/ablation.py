@@ -14,9 +14,9 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from geocage.cache import Store  # noqa: E402
-from geocage.params import load_params  # noqa: E402
-from geocage.workflow import build_graph  # noqa: E402
+from geocage.workflow.cache import Store  # noqa: E402
+from geocage.workflow.params import load_params  # noqa: E402
+from geocage.workflow.graph import build_graph  # noqa: E402
 
 
 def ablation_parser(doc: str) -> argparse.ArgumentParser:

@@ -26,9 +26,9 @@ import pandas as pd
 from ablation import ablation_parser, run_pipeline, verify_table
 from machine import describe
 
-from geocage.cache import Store
-from geocage.params import load_params
-from geocage.workflow import build_graph
+from geocage.workflow.cache import Store
+from geocage.workflow.params import load_params
+from geocage.workflow.graph import build_graph
 
 STAGES = ("decompose", "synthesize", "verify")
 

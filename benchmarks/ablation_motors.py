@@ -12,7 +12,7 @@ hands, on the same cached grasps with
 * ``verify.finger_motors: spec``: each joint limited to its hand file's torque (the SDH's
   datasheet: 2.1 N m proximal, 1.4 N m distal; 100 N m, our choice, for the simulated hands);
 * ``verify.finger_motors: squeeze``: rigid's torque limits, every closing joint driven
-  0.2 rad (``geocage.grasping.SQUEEZE_RAD``) past its closed angle, so the fingers press on
+  0.2 rad (``geocage.grasp.synthesis.SQUEEZE_RAD``) past its closed angle, so the fingers press on
   the object: a friction grasp, which the Table I verdict rules out (the hands issue: no
   success from squeezing harder than the closed pose needs);
 
@@ -30,10 +30,10 @@ from pathlib import Path
 import pandas as pd
 from ablation import ablation_parser, run_pipeline, verify_table
 
-from geocage.cache import Store
-from geocage.params import load_params
-from geocage.reports import HAND_TITLES, wilson_interval
-from geocage.workflow import PAPER_TABLE
+from geocage.workflow.cache import Store
+from geocage.workflow.params import load_params
+from geocage.reporting.tables import HAND_TITLES, wilson_interval
+from geocage.workflow.graph import PAPER_TABLE
 
 MODES = ("rigid", "spec", "squeeze")
 

@@ -9,7 +9,7 @@ Reads the grasps and shake-test results of the default run from the store (run
 ``python pipeline.py --until verify`` first). Per hand and cage it takes up to
 ``--per-group`` grasps whose object the shake test dropped (to the floor, or below the
 hand's reach for good) and as many it held
-(chosen with a fixed seed), and runs :func:`geocage.certify.certify_grasp` on each with
+(chosen with a fixed seed), and runs :func:`geocage.sim.escape.certify_grasp` on each with
 the default planner at every budget (seconds for the whole search, rollouts included; no
 check budget), and with every planner at ``--planner-budget``. Writes
 one row per (grasp, planner, budget) and prints, per budget and planner, the share of
@@ -35,15 +35,15 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from geocage.cache import Store  # noqa: E402
-from geocage.params import load_params  # noqa: E402
-from geocage.workflow import build_graph  # noqa: E402
+from geocage.workflow.cache import Store  # noqa: E402
+from geocage.workflow.params import load_params  # noqa: E402
+from geocage.workflow.graph import build_graph  # noqa: E402
 
 
 def run_one(job: dict) -> dict:
-    from geocage.certify import certify_grasp
-    from geocage.grasping import hand_from_grasp
-    from geocage.parts import load_parts
+    from geocage.sim.escape import certify_grasp
+    from geocage.grasp.closed import hand_from_grasp
+    from geocage.mesh.parts import load_parts
 
     grasp = json.loads((Path(job["grasp"]) / "grasp.json").read_text())
     parts = load_parts(Path(job["parts"]) / "parts.npz")

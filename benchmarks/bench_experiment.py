@@ -34,7 +34,7 @@ def main(argv=None) -> int:
     parser.add_argument("--jobs", default="2", help="workers, as pipeline.py takes them")
     args = parser.parse_args(argv)
 
-    from geocage.params import load_params
+    from geocage.workflow.params import load_params
 
     params, _ = load_params(ROOT / args.params)
     name = params.experiment.name

@@ -4,7 +4,7 @@ For every hand and each of its cages, on three objects at scale 1 (bounding radi
 metres_per_unit = F_l / pi, F_l = 0.155 m): a unit icosphere, a cube of bounding
 radius 1 and the project's dumbbells (three convex parts: two balls and the bar),
 grasped at the top (normal +z, major axis x, along the dumbbells' bar). One
-``geocage.grasping.synthesize_hand_grasp`` then one ``stages.verify.verify_grasp``
+``geocage.grasp.synthesis.synthesize_hand_grasp`` then one ``stages.verify.verify_grasp``
 (1000 steps, default parameters) with ``articulated_hand_builder``; repeated
 ``--repeats`` times with seeds 0, 1, ... (one CSV row each; the summary
 printed is the median). Target: synthesize + verify < 3 s.
@@ -34,8 +34,10 @@ import trimesh
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from geocage.grasping import articulated_hand_builder, synthesize_hand_grasp  # noqa: E402
-from geocage.hands import HAND_NAMES, load_hand  # noqa: E402
+from geocage.grasp.closed import articulated_hand_builder
+from geocage.grasp.synthesis import synthesize_hand_grasp  # noqa: E402
+from geocage.hands.library import load_hand
+from geocage.hands.spec import HAND_NAMES  # noqa: E402
 from stages.verify import verify_grasp  # noqa: E402
 
 FINGER_LENGTH = 0.155

@@ -32,8 +32,8 @@ import trimesh
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from stages.decompose import decimate_mesh, decompose_mesh, decomposition_stats  # noqa: E402
-from stages.synthesize import net_of_points  # noqa: E402
+from geocage.mesh.decompose import decimate_mesh, decompose_mesh, decomposition_stats  # noqa: E402
+from geocage.grasp.net import net_of_points  # noqa: E402
 from stages.verify import verify_grasp  # noqa: E402
 
 SAMPLES = ROOT / ".venv/lib/python3.11/site-packages/pymeshlab/tests/sample_meshes"

@@ -42,7 +42,7 @@ def machine() -> str:
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from stages.scores import TWO_PI, score_mesh  # noqa: E402
+from geocage.scores.scoring import TWO_PI, score_mesh  # noqa: E402
 
 SCALES_SMALL = (1, 3, 4, 8)
 SCALE_LARGE = 8
@@ -54,17 +54,17 @@ TOP = 5               # params.yaml scores.top
 
 
 def baseline_score_mesh(commit: str):
-    """score_mesh of an earlier commit (its stages/scores.py and geocage/geodesic.py from git), or None."""
+    """score_mesh of an earlier commit (its stages/scores.py and geocage/scores/geodesic.py from git), or None."""
     import importlib.util
     import subprocess
     import tempfile
 
     folder = Path(tempfile.mkdtemp(prefix="geocage_baseline_"))
     try:
-        for source, name in (("geocage/geodesic.py", "baseline_geodesic.py"), ("stages/scores.py", "baseline_scores.py")):
+        for source, name in (("geocage/scores/geodesic.py", "baseline_geodesic.py"), ("stages/scores.py", "baseline_scores.py")):
             text = subprocess.run(["git", "-C", str(ROOT), "show", f"{commit}:{source}"], check=True,
                                   capture_output=True, text=True).stdout
-            (folder / name).write_text(text.replace("from geocage.geodesic import", "from baseline_geodesic import"))
+            (folder / name).write_text(text.replace("from geocage.scores.geodesic import", "from baseline_geodesic import"))
     except (OSError, subprocess.CalledProcessError):
         return None
     sys.path.insert(0, str(folder))

@@ -25,7 +25,7 @@ warm-up that leaves hulls and hand files in memory as a worker has them from its
 task of an object and scale on (the first costs 0.1-0.4 s more). Also
 written: the simulated and scheduled steps, why the run stopped, and the largest drift
 of the hand's reference point from its target in the full run (the margin the early
-stop allows for, ``geocage/shake.py``). Run the default experiment first
+stop allows for, ``geocage/sim/shake.py``). Run the default experiment first
 (``python pipeline.py``) so that the grasps are cached.
 """
 
@@ -45,12 +45,16 @@ from machine import describe
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from geocage import physics, recording  # noqa: E402
-from geocage.cache import Store  # noqa: E402
-from geocage.params import load_params  # noqa: E402
-from geocage.parts import load_parts  # noqa: E402
-from geocage.shake import as_hand_builder, build_scene, verify_grasp  # noqa: E402
-from geocage.workflow import StageContext, build_graph  # noqa: E402
+from geocage.sim import physics  # noqa: E402
+
+from geocage.reporting import recording  # noqa: E402
+from geocage.workflow.cache import Store  # noqa: E402
+from geocage.workflow.params import load_params  # noqa: E402
+from geocage.mesh.parts import load_parts  # noqa: E402
+from geocage.sim.hand import as_hand_builder
+from geocage.sim.shake import build_scene, verify_grasp  # noqa: E402
+from geocage.workflow.graph import build_graph
+from geocage.workflow.execute import StageContext  # noqa: E402
 from stages import verify as verify_stage  # noqa: E402
 
 SCALES = (1.0, 4.0, 8.0)
@@ -99,7 +103,7 @@ def warm_up(chosen, store: Store) -> None:
     """Fill the worker's in-memory caches as a pipeline worker has them after its first
     task of each object and scale (hulls, insets, mass properties; hand files), so the
     figures are those of the other tasks; the cold first task costs 0.1-0.4 s more."""
-    from geocage.hands import load_hand
+    from geocage.hands.library import load_hand
 
     seen = set()
     for task in chosen:

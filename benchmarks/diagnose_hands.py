@@ -30,9 +30,9 @@ import yaml
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from geocage.cache import Store  # noqa: E402
-from geocage.params import load_params  # noqa: E402
-from geocage.workflow import build_graph  # noqa: E402
+from geocage.workflow.cache import Store  # noqa: E402
+from geocage.workflow.params import load_params  # noqa: E402
+from geocage.workflow.graph import build_graph  # noqa: E402
 
 
 def parse_samples(text: str) -> set[int]:
@@ -54,12 +54,13 @@ def parse_sets(items) -> dict:
 
 
 def replay(job: dict) -> dict:
-    from geocage.grasping import articulated_hand_builder, synthesize_hand_grasp
-    from geocage.hands import load_hand
-    from geocage.meshio import read_ply
-    from geocage.parts import load_parts
-    from geocage.shake import verify_grasp
-    from stages.synthesize import closest_surface_points
+    from geocage.grasp.closed import articulated_hand_builder
+    from geocage.grasp.synthesis import synthesize_hand_grasp
+    from geocage.hands.library import load_hand
+    from geocage.mesh.io import read_ply
+    from geocage.mesh.parts import load_parts
+    from geocage.sim.shake import verify_grasp
+    from geocage.mesh.surface import closest_surface_points
 
     inputs, label, cage = job["inputs"], job["label"], job["label"]["cage"]
     noisy_v, _ = read_ply(Path(inputs["mesh"]) / "mesh.ply")

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from geocage.provenance import cpu_model  # noqa: E402  (one definition, shared with run.json)
+from geocage.workflow.provenance import cpu_model  # noqa: E402  (one definition, shared with run.json)
 
 
 def describe() -> str:

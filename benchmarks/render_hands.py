@@ -31,10 +31,11 @@ from scipy.spatial.transform import Rotation
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from geocage import physics  # noqa: E402
-from geocage.grasping import load_hand_body, set_joint_angles, synthesize_hand_grasp  # noqa: E402
-from geocage.params import HandOptions  # noqa: E402
-from geocage.hands import HAND_NAMES, load_hand  # noqa: E402
+from geocage.sim import physics  # noqa: E402
+from geocage.grasp.synthesis import load_hand_body, set_joint_angles, synthesize_hand_grasp  # noqa: E402
+from geocage.workflow.params import HandOptions  # noqa: E402
+from geocage.hands.library import load_hand
+from geocage.hands.spec import HAND_NAMES  # noqa: E402
 
 FINGER_LENGTH = 0.155
 METRES_PER_UNIT = FINGER_LENGTH / np.pi  # scale 1
@@ -150,7 +151,7 @@ def render_grasp_folder(folder: Path, out: Path, title: str = "") -> None:
     """Before and after closing of a pipeline grasp (a synthesize artefact folder)."""
     import json
 
-    from geocage.parts import load_parts
+    from geocage.mesh.parts import load_parts
 
     meta = json.loads((folder / "meta.json").read_text())
     grasp = json.loads((folder / "grasp.json").read_text())

@@ -1,7 +1,7 @@
 """aggregate: every score and verify result in one tidy table, and the paper's Table I from it.
 
 Outputs (copied to ``reports/`` after a complete run; the tables and plots themselves are
-made by :mod:`geocage.reports`):
+made by :mod:`geocage.reporting.tables`):
 
 * ``results.csv``: one row per object, scale, sample, hand and cage type, with the best
   sphere score and winding angle of that sample and scale (multiples of pi; beside them the
@@ -15,7 +15,7 @@ made by :mod:`geocage.reports`):
   over the K samples, in multiples of pi) and the success rate of every hand, with n and
   a 95 % Wilson interval in the CSV; the LaTeX is a complete ``table*``.
 * ``certificate.md`` / ``certificate.png``: shake test against caging certificate per hand
-  and cage (geocage.certificates); ``results.csv`` has the certificate's columns.
+  and cage (geocage.reporting.certificates); ``results.csv`` has the certificate's columns.
 * ``success_by_scale.png`` and ``paper_comparison.png`` (a plot that cannot be drawn is
   a warning, never a failed task).
 """
@@ -26,13 +26,12 @@ import json
 
 import pandas as pd
 
-from geocage import recording
-from geocage.certificates import add_certificates, agreement_table, certificate_markdown, plot_certificates
-from geocage.entities import entity_path
-from geocage.reports import (LatexUnavailable, comparison_markdown, plot_paper_comparison, plot_success_by_scale,
+from geocage.reporting import recording
+from geocage.reporting.certificates import add_certificates, agreement_table, certificate_markdown, plot_certificates
+from geocage.reporting.entities import entity_path
+from geocage.reporting.tables import (LatexUnavailable, comparison_markdown, plot_paper_comparison, plot_success_by_scale,
                              render_latex_table, results_table, table1, table1_latex, table1_text)
 
-SOURCES = ("geocage/reports.py", "geocage/certificates.py", "geocage/entities.py", "geocage/recording.py")
 LIBRARIES = ("pandas", "matplotlib", "scipy")
 
 

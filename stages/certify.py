@@ -1,6 +1,6 @@
 """Certify: could the object leave the fixed, closed hand at all? (escape-path search)
 
-A thin runner over :func:`geocage.certify.certify_grasp` (world, validity, goal, proof
+A thin runner over :func:`geocage.sim.escape.certify_grasp` (world, validity, goal, proof
 and escape-energy bound are documented there): it loads the grasp and the convex parts
 that verify reads, searches for an escape path, and stores ``certificate.json`` and the
 escape (the object leaving the hand on the ``escape_step`` timeline) in the recording.
@@ -14,10 +14,6 @@ from __future__ import annotations
 
 import numpy as np
 
-SOURCES = ("geocage/certify.py", "geocage/shake.py", "geocage/physics.py", "geocage/parts.py", "geocage/hands.py",
-           "geocage/urdf_hands.py", "geocage/grasping.py", "geocage/closing.py", "geocage/recording.py", "geocage/viewer.py",
-           "geocage/tracing.py", "data/hands/hexapus.yaml", "data/hands/two_finger.yaml",
-           "data/hands/schunk_sdh.yaml", "data/hands/anthropomorphic.yaml")
 LIBRARIES = ("ompl", "pybullet", "numpy", "scipy")
 RESULT_LABELS = ("object", "scale", "sample", "hand", "cage")
 ESCAPE_TIMELINE = "escape_step"
@@ -27,10 +23,10 @@ FRAMES_PER_SEGMENT = 12  # recording: states drawn per segment of the escape pat
 def run(ctx) -> dict:
     import json
 
-    from geocage import recording, viewer
-    from geocage.certify import certify_grasp, hand_drawing, interpolate_path, object_frames
-    from geocage.grasping import hand_from_grasp
-    from geocage.parts import load_parts
+    from geocage.reporting import recording, viewer
+    from geocage.sim.escape import certify_grasp, hand_drawing, interpolate_path, object_frames
+    from geocage.grasp.closed import hand_from_grasp
+    from geocage.mesh.parts import load_parts
 
     grasp = json.loads((ctx.inputs["grasp"] / "grasp.json").read_text())
     parts = load_parts(ctx.inputs["parts"] / "parts.npz")

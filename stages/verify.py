@@ -1,6 +1,6 @@
 """Verify: is the object still caged after random motions of the hand? (paper V-A)
 
-A thin runner over :func:`geocage.shake.verify_grasp` (the set-up, the motions, the
+A thin runner over :func:`geocage.sim.shake.verify_grasp` (the set-up, the motions, the
 pass / fail rule and when the simulation may stop early are documented there): it
 loads the convex parts and the grasp, runs the shake test and stores the result and
 its recording.
@@ -10,19 +10,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from geocage.shake import RECORD_EVERY, rotation_schedule, verify_grasp  # noqa: F401  (re-exported for callers)
+from geocage.sim.shake import RECORD_EVERY, rotation_schedule, verify_grasp  # noqa: F401  (re-exported for callers)
 
 # --------------------------------------------------------------------------- runner
-SOURCES = ("geocage/shake.py", "geocage/physics.py", "geocage/recording.py", "geocage/viewer.py", "geocage/tracing.py", "geocage/parts.py", "geocage/hands.py",
-           "geocage/urdf_hands.py", "geocage/grasping.py", "geocage/closing.py", "data/hands/hexapus.yaml", "data/hands/two_finger.yaml",
-           "data/hands/schunk_sdh.yaml", "data/hands/anthropomorphic.yaml")
 LIBRARIES = ("pybullet", "numpy", "scipy")
 RESULT_LABELS = ("object", "scale", "sample", "hand", "cage")
 
 
 def hand_of(grasp: dict, params: dict):
     """What verify_grasp takes as ``hand`` for a grasp artefact, with verify's motor parameters."""
-    from geocage.grasping import hand_from_grasp
+    from geocage.grasp.closed import hand_from_grasp
 
     return hand_from_grasp(grasp, motors=params["finger_motors"], mass_ratio=params["hand_mass_ratio"])
 
@@ -30,8 +27,8 @@ def hand_of(grasp: dict, params: dict):
 def run(ctx) -> dict:
     import json
 
-    from geocage import recording, viewer
-    from geocage.parts import load_parts
+    from geocage.reporting import recording, viewer
+    from geocage.mesh.parts import load_parts
 
     grasp = json.loads((ctx.inputs["grasp"] / "grasp.json").read_text())
     parts = load_parts(ctx.inputs["parts"] / "parts.npz")

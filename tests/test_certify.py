@@ -1,4 +1,4 @@
-"""The caging certificate (geocage.certify) on cases whose answer is known."""
+"""The caging certificate (geocage.sim.escape) on cases whose answer is known."""
 
 from __future__ import annotations
 
@@ -9,9 +9,10 @@ import pybullet as p
 import pytest
 import trimesh
 
-from geocage import physics
-from geocage.certify import certify_grasp, rotation_angle
-from geocage.grasping import articulated_hand_builder, synthesize_hand_grasp
+from geocage.sim import physics
+from geocage.sim.escape import certify_grasp, rotation_angle
+from geocage.grasp.closed import articulated_hand_builder
+from geocage.grasp.synthesis import synthesize_hand_grasp
 from test_hands import dumbbell
 
 MPU = 0.05  # metres per object unit

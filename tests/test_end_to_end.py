@@ -12,8 +12,8 @@ import pytest
 from scipy.stats import binomtest
 
 from conftest import run_pipeline, stage_counts, write_params
-from geocage.recording import recording_entities
-from geocage.reports import render_latex_table
+from geocage.reporting.recording import recording_entities
+from geocage.reporting.tables import render_latex_table
 
 SMALL = {"verify": {"motions": 3}, "certify": {"max_checks": 3000, "energy_checks": 1000}, "decompose": {"max_faces": 2000, "mcts_iterations": 40, "resolution": 1000},
          "hands": {"S2": ["hexapus"], "S1": ["net"]}}
@@ -170,7 +170,7 @@ def test_plots_and_recordings_hold_the_outcome(run):
 
 
 def test_every_recording_follows_the_id_rule(run):
-    """geocage.entities: application id geocage, recording id the object (or aggregate),
+    """geocage.reporting.entities: application id geocage, recording id the object (or aggregate),
     for the task recordings and the merged files alike."""
     from rerun.chunk import RrdReader
 
@@ -193,7 +193,7 @@ def test_success_plot_has_wilson_bars_and_the_papers_values(tmp_path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from geocage import reports
+    from geocage.reporting import tables as reports
 
     results = pd.DataFrame([{"object": "cup", "scale": s, "sample": k, "hand": h, "cage": "S2", "passed": p,
                              "sphere_score_pi": 1.0, "winding_pi": 2.0, "winding_paper_pi": 1.9}

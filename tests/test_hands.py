@@ -19,11 +19,12 @@ import trimesh
 import yaml
 from scipy.spatial.transform import Rotation
 
-from geocage import physics
-from geocage.grasping import (SQUEEZE_RAD, articulated_hand_builder, link_distances, load_hand_body,
-                              set_joint_angles, synthesize_hand_grasp)
-from geocage.hands import (HAND_NAMES, HANDS_DIR, HandSpecError, apply_couplings, hand_urdf,
-                           load_hand, movable_joints)
+from geocage.sim import physics
+from geocage.grasp.closed import articulated_hand_builder
+from geocage.grasp.synthesis import SQUEEZE_RAD, link_distances, load_hand_body, set_joint_angles, synthesize_hand_grasp
+from geocage.hands.library import load_hand
+from geocage.hands.model import hand_urdf
+from geocage.hands.spec import HAND_NAMES, HANDS_DIR, HandSpecError, apply_couplings, movable_joints
 from stages.verify import verify_grasp
 
 FINGER_LENGTH = 0.155

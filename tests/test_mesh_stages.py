@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import run_pipeline, write_params
-from geocage.meshio import edge_length_stats, read_ply, topology
+from geocage.mesh.io import edge_length_stats, read_ply, topology
 
 OBJECTS = ["dumbbells", "pony", "cup", "bunny"]
 
@@ -77,7 +77,7 @@ def test_estimated_normals_give_a_closed_surface_of_the_right_genus(tmp_path):
 
 @pytest.mark.parametrize("name", ["bunny", "dumbbells"])
 def test_table1_best_sphere_score_at_scale_1_is_4pi(noisy, name):
-    from stages.scores import best_centres, score_mesh
+    from geocage.scores.scoring import best_centres, score_mesh
 
     result = score_mesh(noisy[name]["vertices"], noisy[name]["faces"], radius=np.pi / 1)
     p_sphere, _ = best_centres(result)
@@ -85,7 +85,7 @@ def test_table1_best_sphere_score_at_scale_1_is_4pi(noisy, name):
 
 
 def test_noiseless_cup_total_curvature_is_zero(noiseless):
-    from stages.scores import score_mesh
+    from geocage.scores.scoring import score_mesh
 
     result = score_mesh(noiseless["cup"]["vertices"], noiseless["cup"]["faces"], radius=np.pi)
     assert abs(result.gauss_curvature.sum()) < 1e-9

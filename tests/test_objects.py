@@ -13,8 +13,8 @@ import trimesh
 import yaml
 from conftest import FAST, run_pipeline
 
-from geocage.objects import discover, repair_orientation, slug
-from geocage.params import ParamsError, load_params
+from geocage.mesh.objects import discover, repair_orientation, slug
+from geocage.workflow.params import ParamsError, load_params
 
 
 @pytest.mark.parametrize("stem, name", [
@@ -176,7 +176,7 @@ def test_units_matter_only_without_normalising(tmp_path, capsys):
 
 
 def test_overlapping_closed_components_are_joined_into_their_union():
-    from geocage.objects import join_components
+    from geocage.mesh.objects import join_components
 
     a = trimesh.creation.icosphere(2)
     b = trimesh.creation.icosphere(2).apply_translation([1.2, 0, 0])      # overlaps a

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from conftest import ROOT, run_pipeline, stage_counts, write_params
-from geocage.cache import Store
+from geocage.workflow.cache import Store
 
 SMALL = {"hands": {"S2": ["net"], "S1": ["net"]}, "verify": {"motions": 2},
          "certify": {"max_checks": 2000, "energy_checks": 500, "rollout_steps": 60},
@@ -98,7 +98,7 @@ def _unimportable_check():
 def test_dask_workers_get_an_absolute_store_and_refuse_other_code_or_no_store(tmp_path, monkeypatch, capsys):
     from distributed import Client, LocalCluster
 
-    from geocage import cluster
+    from geocage.workflow import cluster
 
     monkeypatch.chdir(tmp_path)
     params = write_params(tmp_path, ["cup"])

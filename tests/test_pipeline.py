@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, run_pipeline, stage_counts, write_params
-from geocage.cache import Store
-from geocage.recording import recording_entities
+from geocage.workflow.cache import Store
+from geocage.reporting.recording import recording_entities
 
 
 def test_rerun_computes_nothing_and_param_change_recomputes_only_downstream(tmp_path, capsys):
@@ -211,8 +211,9 @@ def test_a_bad_override_is_named_not_the_file(tmp_path, capsys):
 
 
 def test_a_failed_recording_merge_is_a_warning(tmp_path, monkeypatch):
-    from geocage import recording, workflow
-    from geocage.cache import Store, Task
+    from geocage.reporting import recording
+    from geocage.workflow import publish
+    from geocage.workflow.cache import Store, Task
 
     task = Task("load", {"object": "cup"}, {"x": 1})
     folder = Store(tmp_path / "store").path("load", task.key)
@@ -224,7 +225,7 @@ def test_a_failed_recording_merge_is_a_warning(tmp_path, monkeypatch):
 
     monkeypatch.setattr(recording, "merge_recordings", broken)
     messages = []
-    merged = workflow.merge_object_recordings([task], Store(tmp_path / "store"), tmp_path / "out", "x",
+    merged = publish.merge_object_recordings([task], Store(tmp_path / "store"), tmp_path / "out", "x",
                                               log=messages.append)
     assert merged == []
     assert any("warning: the recordings of cup were not merged" in m for m in messages)
@@ -235,8 +236,10 @@ def test_a_merged_recording_of_the_same_tasks_is_reused_not_merged_again(tmp_pat
     layout included) instead of running rerun twice per object; other tasks merge anew."""
     import os
 
-    from geocage import recording, viewer, workflow
-    from geocage.cache import Store, Task
+    from geocage.reporting import recording, viewer
+
+    from geocage.workflow import publish
+    from geocage.workflow.cache import Store, Task
 
     store = Store(tmp_path / "store")
     tasks = [Task("load", {"object": "cup"}, {"x": i}) for i in range(2)]
@@ -254,19 +257,19 @@ def test_a_merged_recording_of_the_same_tasks_is_reused_not_merged_again(tmp_pat
     monkeypatch.setattr(recording, "merge_recordings", fake_merge)
     monkeypatch.setattr(viewer, "attach_blueprint", lambda rrd, *a: calls.append(("layout", rrd.name)))
     first, second, third = (tmp_path / name / "recordings" for name in ("complete", "partial1", "partial2"))
-    assert workflow.merge_object_recordings(tasks, store, first, "x") == [first / "cup.rrd"]
+    assert publish.merge_object_recordings(tasks, store, first, "x") == [first / "cup.rrd"]
     assert calls == [("merge", 2), ("layout", "cup.rrd")]
     messages = []
-    assert workflow.merge_object_recordings(tasks, store, second, "x", log=messages.append,
+    assert publish.merge_object_recordings(tasks, store, second, "x", log=messages.append,
                                             reuse=[tmp_path / "missing", first]) == [second / "cup.rrd"]
     assert len(calls) == 2 and (second / "cup.rrd").read_bytes() == b"merged 2"
     assert (second / ".cup.rrd.sources").read_text() == (first / ".cup.rrd.sources").read_text()
     assert messages == ["cup: the same 2 recordings as an earlier run's merged file, reused"]
     # a different set of task recordings is merged, whatever the earlier folders hold
-    assert workflow.merge_object_recordings(tasks[:1], store, third, "x", reuse=[first, second])
+    assert publish.merge_object_recordings(tasks[:1], store, third, "x", reuse=[first, second])
     assert calls[2:] == [("merge", 1), ("layout", "cup.rrd")] and (third / "cup.rrd").read_bytes() == b"merged 1"
     # replacing the complete run's file later leaves the linked copy as it was
-    assert workflow.merge_object_recordings(tasks[:1], store, first, "x")
+    assert publish.merge_object_recordings(tasks[:1], store, first, "x")
     assert (first / "cup.rrd").read_bytes() == b"merged 1" and (second / "cup.rrd").read_bytes() == b"merged 2"
 
 
@@ -305,7 +308,7 @@ def test_show_prints_a_tasks_folder_summary_and_recording_entity(tmp_path, capsy
 
 def test_gc_removes_only_what_no_params_reach(tmp_path, capsys):
     import pipeline
-    from geocage.cache import Store
+    from geocage.workflow.cache import Store
 
     params = write_params(tmp_path, ["cup"])
     store = tmp_path / "derived"

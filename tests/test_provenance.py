@@ -9,7 +9,7 @@ import os
 import pytest
 
 from conftest import run_pipeline, stage_counts, write_params
-from geocage import cache
+from geocage.workflow import cache
 
 NET_ONLY = {"hands": {"S2": ["net"], "S1": []}}
 
@@ -55,7 +55,7 @@ def test_status_names_the_parameter_the_input_and_the_code_file_that_changed(tmp
     libs = dict(fingerprint["libraries"], gpytoolbox="0.0.1")
     monkeypatch.setitem(cache._SOURCE_FILES, "remesh", sources)
     monkeypatch.setitem(cache._SOURCE_HASHES, "remesh", cache.canonical_json(dict(fingerprint, libraries=libs)))
-    monkeypatch.setattr("geocage.status.stage_libraries", lambda stage: libs if stage == "remesh"
+    monkeypatch.setattr("geocage.workflow.status.stage_libraries", lambda stage: libs if stage == "remesh"
                         else cache.stage_libraries(stage))
     _status(params, store, "--until", "remesh")
     out = capsys.readouterr().out
@@ -134,7 +134,7 @@ def test_a_partial_run_leaves_the_complete_reports_alone_and_says_where_it_went(
     assert record["overrides"] == ["aggregate.decimals=3"]
     assert (latest / "table1.csv").is_file()
     # the partial run's recording still holds every cached task of the object
-    from geocage.recording import recording_entities
+    from geocage.reporting.recording import recording_entities
 
     entities = recording_entities(latest / "recordings" / "cup.rrd")
     assert any(e.startswith("/verify/") for e in entities) and "/load/original" in entities
@@ -166,11 +166,11 @@ def test_only_the_newest_partial_folders_are_kept(tmp_path, monkeypatch, keep):
 
 
 def test_a_task_sent_with_other_code_is_refused_naming_the_file(tmp_path):
-    from geocage import workflow
+    from geocage.workflow import execute as execution
 
     task = cache.Task("noise", {"object": "cup", "sample": 1}, {"sigma": 0.01})
     spec = task.spec(tmp_path)
     spec["fingerprint"]["sources"]["stages/noise.py"] = "0" * 64
-    with pytest.raises(workflow.StageError, match="stages/noise.py differs from the client's"):
-        workflow.execute(spec)
+    with pytest.raises(execution.StageError, match="stages/noise.py differs from the client's"):
+        execution.execute(spec)
     assert not (tmp_path / "noise").exists()  # refused before anything was written

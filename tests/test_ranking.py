@@ -1,4 +1,4 @@
-"""geocage.ranking through stages.scores.score_mesh: the holdable ranking against the paper's.
+"""geocage.scores.ranking through stages.scores.score_mesh: the holdable ranking against the paper's.
 
 Synthetic meshes with known answers: a thin appendage and a tiny handle (rings that must
 not count as closed), a torus (handle rings that must), a dumbbell against a cone (slip
@@ -16,9 +16,9 @@ import trimesh
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
-from geocage import ranking
-from geocage.geodesic import mesh_graph
-from stages.scores import TWO_PI, score_mesh
+from geocage.scores import ranking
+from geocage.scores.geodesic import mesh_graph
+from geocage.scores.scoring import TWO_PI, score_mesh
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -193,8 +193,8 @@ def test_an_oblique_ring_round_a_cylinder_slides_off_within_the_cone():
     """The pony's leg-root rings: a ring whose plane is tilted 20 degrees from a cylinder's axis
     cannot slide off along its own axis A (the cylinder's oblique shadow leaves its polygon), but
     it slides off along the cylinder, which is 20 degrees from A: within the default cone."""
-    from geocage.winding import face_twins, plane_frames, winding_paths
-    from stages.scores import face_components
+    from geocage.scores.winding import face_twins, plane_frames, winding_paths
+    from geocage.scores.scoring import face_components
 
     vertices, faces = capsule()
     n = len(vertices)

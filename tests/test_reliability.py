@@ -15,8 +15,8 @@ import pytest
 import trimesh
 
 from conftest import ROOT, run_pipeline, stage_counts, write_params
-from geocage import cache
-from geocage.meshio import read_ply
+from geocage.workflow import cache
+from geocage.mesh.io import read_ply
 
 # in the order a serial run starts them
 ALL_STAGES = ["load", "decompose", "noise", "reconstruct", "remesh", "scores", "synthesize", "verify", "certify",

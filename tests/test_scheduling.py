@@ -5,10 +5,11 @@ from __future__ import annotations
 import pytest
 
 from conftest import ROOT
-from geocage import scheduling
-from geocage.cache import Store
-from geocage.params import load_params
-from geocage.workflow import build_graph, run_graph
+from geocage.workflow import scheduling
+from geocage.workflow.cache import Store
+from geocage.workflow.params import load_params
+from geocage.workflow.graph import build_graph
+from geocage.workflow.run import run_graph
 
 
 def default_graph():
@@ -45,7 +46,7 @@ def test_auto_jobs_starts_no_pool_for_a_handful_of_short_tasks():
 
 def test_the_pool_runs_ready_tasks_by_priority(tmp_path, monkeypatch):
     """With one worker slot the order of computation is the order of bottom levels."""
-    from geocage import workflow
+    from geocage.workflow import run as workflow
 
     tasks = [t for t in default_graph() if t.stage in ("load", "noise", "decompose")][:9]
     started = []
@@ -54,7 +55,7 @@ def test_the_pool_runs_ready_tasks_by_priority(tmp_path, monkeypatch):
         started.append(spec["stage"])
         return {"status": "computed", "wall_time": 0.0, "warnings": []}
 
-    monkeypatch.setattr(workflow, "_execute_safely", fake_execute)
+    monkeypatch.setattr(workflow, "execute_safely", fake_execute)
     report = run_graph(tasks, Store(tmp_path / "store"), jobs=1, progress=False)
     assert report.ok
     # per object: load first (everything needs it), then decompose (20 s estimated) before its noise tasks
@@ -85,7 +86,7 @@ def test_jobs_rejects_zero(capsys):
     ("verify", {"load", "noise", "reconstruct", "remesh", "decompose", "scores", "synthesize", "verify"}),
 ])
 def test_until_runs_a_stage_and_exactly_what_it_needs(until, stages):
-    from geocage.workflow import select
+    from geocage.workflow.selection import select
 
     tasks = default_graph()
     chosen = select(tasks, until=until)

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 import trimesh
 
-import geocage.winding as winding
-from stages.scores import SCORE_TIE_TOL, TWO_PI, score_mesh
+import geocage.scores.winding as winding
+from geocage.scores.scoring import SCORE_TIE_TOL, TWO_PI, score_mesh
 
 GB_TOL = 1e-9  # Gauss-Bonnet and curvature cross-checks
 

@@ -111,7 +111,7 @@ def test_import_check_reports_each_failure(capsys):
 def test_missing_meshlab_filter_is_a_clear_error_in_the_stages(monkeypatch):
     import pymeshlab
 
-    from stages import remesh
+    from geocage.mesh import remesh
 
     class PluginLess:  # a MeshSet whose filter plugin failed to load
         def add_mesh(self, mesh):
@@ -133,7 +133,7 @@ def test_every_meshlab_filter_the_stages_call_is_checked():
     import re
 
     called = set()
-    for path in (ROOT / "stages").glob("*.py"):
+    for path in [*(ROOT / "stages").glob("*.py"), *(ROOT / "geocage").rglob("*.py")]:
         called |= set(re.findall(r'meshlab_filter\(meshset, "(\w+)"\)', path.read_text()))
         assert not re.search(r"meshset\.(meshing|generate|compute|apply)_", path.read_text()), path
     assert called == set(sysdeps.MESHLAB_FILTERS)

@@ -15,10 +15,12 @@ import pytest
 import trimesh
 
 from conftest import assert_timelines_equal
-from geocage import physics
-from geocage.grasping import load_hand_body
-from geocage.hands import load_hand, movable_joints
-from geocage.shake import hand_reach, verify_grasp
+from geocage.sim import physics
+from geocage.grasp.synthesis import load_hand_body
+from geocage.hands.library import load_hand
+from geocage.hands.spec import movable_joints
+from geocage.sim.hand import hand_reach
+from geocage.sim.shake import verify_grasp
 
 METRES_PER_UNIT = 0.155 / np.pi  # scale 1 with the Schunk finger length
 FAST = dict(motions=3, steps_per_motion=100)  # 300 steps; a motion still turns by pi/3 in 80

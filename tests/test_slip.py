@@ -1,11 +1,11 @@
-"""geocage.slip: the compiled slip margin of one side equals the brute-force definition bit for bit."""
+"""geocage.scores.slip: the compiled slip margin of one side equals the brute-force definition bit for bit."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from geocage import slip
+from geocage.scores import slip
 
 
 def _ring(rng, sides: int, centre=(0.0, 0.0), wobble: float = 0.3) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Hands from URDF files (geocage.urdf_hands): loading, errors, and closing around a bar.
+"""Hands from URDF files (geocage.hands.urdf): loading, errors, and closing around a bar.
 
 What the spec says is read back from PyBullet (joint kinds, limits, link names), and
 closing is measured again in a fresh world built from the returned grasp alone."""
@@ -10,10 +10,11 @@ import pybullet as p
 import pytest
 import yaml
 
-from geocage import physics
-from geocage.closing import set_closing
-from geocage.grasping import link_distances, load_hand_body, set_joint_angles, synthesize_hand_grasp
-from geocage.hands import HANDS_DIR, HandSpecError, load_hand
+from geocage.sim import physics
+from geocage.grasp.closing import set_closing
+from geocage.grasp.synthesis import link_distances, load_hand_body, set_joint_angles, synthesize_hand_grasp
+from geocage.hands.library import load_hand
+from geocage.hands.spec import HANDS_DIR, HandSpecError
 from test_hands import FINGER_LENGTH, METRES_PER_UNIT, PENETRATION_TOLERANCE, dumbbell
 
 GRIPPERS = ("pr2_gripper", "panda_hand", "xarm_gripper")
@@ -166,10 +167,10 @@ def test_a_net_that_could_not_be_placed_counts_as_a_failed_grasp(tmp_path):
     verify then has no hand (the object falls) and certify lets it escape with no lift."""
     import json
 
-    from geocage import recording
-    from geocage.params import CertifyParams, VerifyParams
-    from geocage.parts import save_parts
-    from geocage.workflow import StageContext
+    from geocage.reporting import recording
+    from geocage.workflow.params import CertifyParams, VerifyParams
+    from geocage.mesh.parts import save_parts
+    from geocage.workflow.execute import StageContext
     from stages import certify, verify
 
     (tmp_path / "grasp").mkdir()
@@ -200,9 +201,9 @@ def test_the_pipeline_checks_its_hands_before_any_work(tmp_path, monkeypatch):
     good one puts the digest of its URDF and meshes into its grasps' cache keys."""
     import shutil
 
-    from geocage import hands
-    from geocage.params import load_params
-    from geocage.workflow import build_graph
+    from geocage.hands import library as hands
+    from geocage.workflow.params import load_params
+    from geocage.workflow.graph import build_graph
 
     for name in ("panda_hand", "two_finger", "hexapus", "schunk_sdh", "anthropomorphic"):
         shutil.copy(HANDS_DIR / f"{name}.yaml", tmp_path)
@@ -226,9 +227,9 @@ def test_a_urdf_hand_is_drawn_in_the_recordings_where_bullet_has_it(tmp_path):
     PyBullet's bounding box of that link, and log_hand writes one mesh entity per link."""
     from scipy.spatial.transform import Rotation
 
-    from geocage import recording, viewer
-    from geocage.recording import recording_entities
-    from geocage.shake import HandSampler
+    from geocage.reporting import recording, viewer
+    from geocage.reporting.recording import recording_entities
+    from geocage.sim.hand import HandSampler
 
     spec = load_hand("xarm_gripper")
     with physics.simulation() as client:

@@ -9,11 +9,12 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from conftest import run_pipeline, write_params
-from geocage import physics
-from geocage.grasping import load_hand_body
-from geocage.hands import load_hand, movable_joints
-from geocage.recording import recording_entities
-from geocage.shake import HandSampler
+from geocage.sim import physics
+from geocage.grasp.synthesis import load_hand_body
+from geocage.hands.library import load_hand
+from geocage.hands.spec import movable_joints
+from geocage.reporting.recording import recording_entities
+from geocage.sim.hand import HandSampler
 
 HANDS = ["hexapus", "two_finger", "schunk_sdh", "anthropomorphic"]
 
@@ -91,7 +92,7 @@ def test_every_hand_is_drawn_moving_with_its_plots(cup_run):
 
 def test_boxes_drawn_in_the_world_match_the_links_aabbs():
     """shapes_in_world (what the recordings draw) against PyBullet's own AABBs."""
-    from geocage import viewer
+    from geocage.reporting import viewer
 
     spec = load_hand("schunk_sdh")
     with physics.simulation() as client:

@@ -1,0 +1,1 @@
+"""Simulation in PyBullet: bodies and worlds, tracing, the shake test (verify) and the escape search (certify)."""

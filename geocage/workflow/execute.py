@@ -1,0 +1,120 @@
+"""Computing one task: its stage's ``run`` on a work folder, committed atomically to the
+store with its ``meta.json`` and its index entry (what it was computed from)."""
+
+from __future__ import annotations
+from dataclasses import dataclass
+from dataclasses import field
+from geocage.reporting import recording
+from geocage.reporting.entities import entity_path
+from geocage.reporting.entities import recording_id
+from geocage.workflow.cache import Store
+from geocage.workflow.cache import library_version
+from geocage.workflow.cache import stage_libraries
+from geocage.workflow.cache import stage_sources
+from pathlib import Path
+import importlib
+import os
+import shutil
+import socket
+import sys
+import time
+import traceback
+
+
+LIBRARIES_RECORDED = ("numpy", "scipy", "trimesh", "open3d", "pymeshlab", "gpytoolbox",
+                      "potpourri3d", "coacd", "pybullet", "rerun-sdk")
+
+
+TEST_DELAY_ENV = "GEOCAGE_TEST_DELAY"  # "stage=seconds": tests only, to kill a task mid-write
+
+
+class StageError(RuntimeError):
+    """A stage met input it cannot work with; the message says which and why."""
+
+
+@dataclass
+class StageContext:
+    """What a stage runner sees: its parameters, input folders, an output folder, a recording."""
+
+    stage: str
+    label: dict
+    params: dict
+    context: dict
+    inputs: dict[str, Path]
+    out: Path
+    rec: object
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def entity(self) -> str:
+        """Entity path of this task in the object's recording: ``stage/k03/s4/...``."""
+        return entity_path(self.stage, self.label)
+
+    def warn(self, message: str) -> None:
+        self.warnings.append(message)
+
+
+def execute(spec: dict, force: bool = False) -> dict:
+    """Compute one task in this process and commit its artefact atomically.
+
+    Holds the task's lock throughout, so a second process waiting for the same key
+    finds the finished artefact instead of computing it again."""
+    store = Store(spec["root"])
+    stage, key = spec["stage"], spec["key"]
+    if "fingerprint" in spec:
+        from geocage.workflow.cluster import differences
+
+        found = differences({stage: spec["fingerprint"]})
+        if found:
+            raise StageError(f"{socket.gethostname()} runs other code or libraries for {stage} than the "
+                             f"pipeline that sent the task: {'; '.join(found)}")
+    with store.lock(stage, key):
+        if not force and store.check(stage, key) is None:
+            return {"status": "cached"}
+        work = store.new_workdir(stage, key)
+        try:
+            module = importlib.import_module(f"stages.{stage}")
+            rec = recording.open_recording(work / "recording.rrd", recording_id(spec["label"], stage))
+            ctx = StageContext(stage, spec["label"], spec["params"], spec.get("context", {}),
+                               {n: store.path(i["stage"], i["key"]) for n, i in spec["inputs"].items()},
+                               work, rec)
+            start = time.perf_counter()
+            try:
+                summary = module.run(ctx) or {}
+            finally:
+                recording.close_recording(rec)
+            wall = time.perf_counter() - start
+            _test_delay(stage)
+            meta = {
+                "stage": stage, "label": spec["label"], "params": spec["params"],
+                "inputs": {n: i["key"] for n, i in spec["inputs"].items()},
+                "code": stage_sources(stage),
+                "libraries": {lib: library_version(lib) for lib in LIBRARIES_RECORDED},
+                "python": sys.version.split()[0], "wall_time": wall,
+                "warnings": ctx.warnings, "summary": summary,
+            }
+            store.commit(stage, key, work, meta)
+            store.write_index(stage, spec["label"], {
+                "key": key, "code": stage_sources(stage), "libraries": stage_libraries(stage),
+                "params": spec["params"],
+                "inputs": {n: {"key": i["key"], "task": i.get("name", "")} for n, i in spec["inputs"].items()}})
+        except BaseException:
+            shutil.rmtree(work, ignore_errors=True)
+            raise
+    return {"status": "computed", "wall_time": wall, "warnings": ctx.warnings}
+
+
+def _test_delay(stage: str) -> None:
+    value = os.environ.get(TEST_DELAY_ENV, "")
+    name, _, seconds = value.partition("=")
+    if name == stage and seconds:
+        time.sleep(float(seconds))
+
+
+def execute_safely(spec: dict, force: bool) -> dict:
+    """Worker entry point: turn any exception into a message the parent can print."""
+    try:
+        return execute(spec, force)
+    except Exception as exc:  # the message for the report; the traceback for --debug
+        return {"status": "failed", "error": f"{type(exc).__name__}: {exc}",
+                "traceback": "".join(traceback.format_exception(exc)).rstrip()}

@@ -1,0 +1,102 @@
+"""The task graph of the experiment (see ../shared/DESIGN.md): validated params in, tasks
+out, inputs before the tasks that read them.
+
+    load(o) -> noise(o, k) -> reconstruct(o, k) -> remesh(o, k) -> scores(o, k, s)
+    load(o) -> decompose(o);  scores, remesh, load, decompose -> synthesize(o, k, s, hand, cage)
+    synthesize -> verify, certify -> aggregate
+
+The K noisy meshes of an object are made once and reused for every scale; each task's
+seed derives from the master seed and its identity.
+"""
+
+from __future__ import annotations
+from geocage.workflow.cache import PROJECT_ROOT
+from geocage.workflow.cache import Task
+from geocage.workflow.cache import canonical_json
+from geocage.workflow.cache import sha256_file
+from geocage.workflow.params import Params
+from geocage.workflow.params import resolve_mesh_path
+from pathlib import Path
+import hashlib
+
+
+STAGES = ["load", "noise", "reconstruct", "remesh", "decompose", "scores", "synthesize", "verify", "certify",
+          "aggregate"]
+
+
+PAPER_TABLE = PROJECT_ROOT / "data" / "paper" / "table1.csv"
+
+
+def derive_seed(*parts) -> int:
+    """A 32-bit seed from the master seed and a task's identity (never from time or order)."""
+    return int(hashlib.sha256(canonical_json(list(parts)).encode()).hexdigest()[:8], 16)
+
+
+def _hand_digests(params: Params) -> dict[str, str]:
+    """Load every articulated hand the experiment names (so a bad hand file fails before any
+    work, naming the file and the key) and return what its grasps' cache keys hold of it."""
+    from geocage.hands.library import hand_digest, load_hand
+
+    specs, digests = {}, {}
+    for cage in ("S2", "S1"):
+        for hand in getattr(params.hands, cage):
+            if hand == "net":
+                continue
+            if hand not in specs:  # a hand of both cages is loaded and hashed once
+                specs[hand], digests[hand] = load_hand(hand), hand_digest(hand)
+            if cage not in specs[hand].cages:
+                raise ValueError(f"hands.{cage}: hand {hand!r} ({specs[hand].path}) serves cages "
+                                 f"{list(specs[hand].cages)} only")
+    return digests
+
+
+def build_graph(params: Params, base: Path) -> list[Task]:
+    """All tasks of the experiment, inputs before the tasks that read them."""
+    exp = params.experiment
+    tasks: list[Task] = []
+    hand_keys = _hand_digests(params)
+    for obj in exp.objects:
+        spec = params.objects[obj]
+        mesh_file = resolve_mesh_path(spec.path, base)
+        load = Task("load", {"object": obj},
+                    {**params.load.model_dump(), "normalize": spec.normalize, "rotate": list(spec.rotate),
+                     "file_sha256": sha256_file(mesh_file)},
+                    context={"path": str(mesh_file)})
+        decompose = Task("decompose", {"object": obj}, params.decompose.model_dump(), {"original": load})
+        tasks += [load, decompose]
+        for k in range(1, exp.samples + 1):
+            noise = Task("noise", {"object": obj, "sample": k},
+                         {**params.noise.model_dump(), "seed": derive_seed(exp.seed, obj, k)},
+                         {"original": load})
+            recon = Task("reconstruct", {"object": obj, "sample": k}, params.reconstruct.model_dump(),
+                         {"points": noise})
+            remesh = Task("remesh", {"object": obj, "sample": k}, params.remesh.model_dump(),
+                          {"mesh": recon})
+            tasks += [noise, recon, remesh]
+            for s in exp.scales_for(obj):
+                scores = Task("scores", {"object": obj, "sample": k, "scale": s},
+                              {**params.scores.model_dump(), "scale": s}, {"mesh": remesh})
+                tasks.append(scores)
+                for cage in ("S2", "S1"):
+                    for hand in getattr(params.hands, cage):
+                        label = {"object": obj, "sample": k, "scale": s, "hand": hand, "cage": cage}
+                        synth = Task("synthesize", label,
+                                     {**params.synthesize.model_dump(), **params.simulation.model_dump(),
+                                      **({"hand_sha256": hand_keys[hand]} if hand in hand_keys else {})},
+                                     {"scores": scores, "mesh": remesh, "original": load, "parts": decompose})
+                        verify = Task("verify", label,
+                                      {**params.verify.model_dump(),
+                                       "seed": derive_seed(exp.seed, "verify", obj, k, s, hand, cage)},
+                                      {"grasp": synth, "parts": decompose})
+                        certify = Task("certify", label,
+                                       {**params.certify.model_dump(),
+                                        "seed": derive_seed(exp.seed, "certify", obj, k, s, hand, cage)},
+                                       {"grasp": synth, "parts": decompose})
+                        tasks += [synth, verify, certify]
+    results = {task.name: task for task in tasks if task.stage in ("scores", "verify", "certify")}
+    tasks.append(Task("aggregate", {}, {**params.aggregate.model_dump(), "objects": list(exp.objects),
+                                        "samples": exp.samples, "sigma": params.noise.sigma,  # for the caption
+                                        "paper_table_sha256": sha256_file(PAPER_TABLE),
+                                        "certify_budget": params.certify.max_checks},
+                      results, context={"paper_table": str(PAPER_TABLE)}))
+    return tasks

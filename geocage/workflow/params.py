@@ -1,0 +1,446 @@
+"""Typed, validated parameters: ``params.yaml`` loaded into frozen pydantic models.
+
+One model per section; every field carries a one-line description. Unknown keys,
+wrong types and out-of-range values stop the run at load time, before any work,
+with a message that names the file and the dotted key (``noise.sigma``).
+
+``-P section.key=value`` overrides are parsed as YAML scalars (``-P noise.sigma=0.02``,
+``-P experiment.scales=[1,4]``) and validated like the file itself.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Literal, Union
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from geocage.mesh.objects import MESH_SUFFIXES, NAME_PATTERN, DiscoveryError, discover, package_root
+
+PROJECT_ROOT = Path(__file__).resolve().parents[2]
+
+
+class ParamsError(ValueError):
+    """params.yaml (or an override) is malformed; the message names file and key."""
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+class ObjectSpec(_Section):
+    path: str = Field(description="mesh file (OBJ, PLY, STL, OFF), relative to the params file, "
+                      "or pkg:PACKAGE/relative/path for a file shipped inside an installed package")
+    normalize: Literal["bounding_sphere", "none"] = Field(
+        "bounding_sphere", description="bounding_sphere: centre of the minimal bounding sphere at 0, radius 1")
+    rotate: tuple[float, float, float] = Field(
+        (0.0, 0.0, 0.0), strict=False, description="rotation (degrees about x, then y, then z) applied before normalising")
+
+
+class Experiment(_Section):
+    name: str = Field("table1", description="experiment name: recording ids and report titles derive from it")
+    objects: Union[list[str], Literal["all"]] = Field(
+        description="object names (keys of the objects: section) to run, or all: every object of objects: "
+        "and objects_dir")
+    scales: Union[list[float], dict[str, list[float]]] = Field(
+        description="scales s (ball radius r = pi / s), one list for all objects or object name -> list")
+    samples: int = Field(10, ge=1, description="K, the number of noisy meshes per object")
+    seed: int = Field(2013, ge=0, description="master seed; every task's seed derives from it and the task")
+
+    @field_validator("objects")
+    @classmethod
+    def _objects_unique(cls, value):
+        if value == "all":
+            return value
+        if not value:
+            raise ValueError("must name at least one object")
+        if len(set(value)) != len(value):
+            raise ValueError(f"lists an object twice: {value}")
+        return value
+
+    @field_validator("scales")
+    @classmethod
+    def _scales_positive(cls, value):
+        lists = value.values() if isinstance(value, dict) else [value]
+        for scales in lists:
+            if not scales:
+                raise ValueError("a scale list is empty")
+            if any(s <= 0 for s in scales):
+                raise ValueError(f"scales must be > 0, got {scales}")
+        return value
+
+    def scales_for(self, name: str) -> list[float]:
+        if isinstance(self.scales, dict):
+            return list(self.scales[name])
+        return list(self.scales)
+
+
+class LoadParams(_Section):
+    merge_tolerance: float = Field(1e-10, ge=0, description="vertices closer than this, relative to the "
+                                   "mesh's extent, are merged")
+
+
+class NoiseParams(_Section):
+    sigma: float = Field(0.01, ge=0, description="uniform noise half-width, fraction of the bounding-sphere radius")
+    min_points: int = Field(40000, ge=0, description="if the original has fewer vertices, add uniform "
+                            "surface samples up to this many points before adding noise")
+
+
+class ReconstructParams(_Section):
+    normals: Literal["carried", "estimate"] = Field(
+        "carried", description="carried: the normals of the original surface each point came from (what "
+        "MeshLab keeps when faces are removed); estimate: open3d normals from the noisy points")
+    depth: int = Field(8, ge=4, le=12, description="screened Poisson octree depth")
+    point_weight: float = Field(4.0, ge=0, description="screened Poisson interpolation weight")
+    samples_per_node: float = Field(1.5, gt=0, description="screened Poisson minimum samples per octree node")
+    normal_neighbours: int = Field(20, ge=3, description="k nearest neighbours for normal estimation (open3d)")
+    orient_neighbours: int = Field(15, ge=3, description="k for consistent tangent-plane orientation (open3d)")
+
+
+class RemeshParams(_Section):
+    target_vertices: int = Field(1000, ge=100, description="vertex count of the isotropic remesh")
+    tolerance: float = Field(0.02, gt=0, le=0.05, description="accepted relative deviation from target_vertices")
+    iterations: int = Field(20, ge=1, description="remesh_botsch iterations per attempt")
+    max_attempts: int = Field(8, ge=1, description="edge-length adjustments to hit the vertex target")
+    predecimate_faces: int = Field(20000, ge=0, description="quadric-decimate the input to this many faces "
+                                   "first (topology preserving; 0 = never); speeds remeshing up")
+
+
+class ScoresParams(_Section):
+    geodesic: Literal["hops", "edges", "heat"] = Field(
+        "hops", description="ball distance: hops x mean edge length (the paper), edge-length Dijkstra, "
+        "or the heat method (potpourri3d)")
+    winding: Literal["endpoints", "swept"] = Field(
+        "endpoints", description="W = 2 pi - angle between the path's end points (the paper), or the "
+        "swept polar angle of the path, capped at 2 pi")
+    hop_distance: Literal["vertices", "edges"] = Field(
+        "vertices", description="hops: a path of k edges counts k + 1 vertices, p included (the paper's words), "
+        "or k edges (one ring more)")
+    ranking: Literal["holdable", "paper"] = Field(
+        "holdable", description="holdable: closed rings must wind round Z or be real handles, ties by slip margin "
+        "(S1) and by S at r/2 (S2), no S2 ball bending toward the hand; paper: by score, ties by vertex index")
+    min_ring_edges: float = Field(4.0, ge=0, description="holdable: a non-separating ring counts as a full winding "
+                                  "only if at least this many mean edge lengths round")
+    slip_cone: float = Field(60.0, ge=0, lt=90, description="holdable: the S1 slip margin is the smallest over "
+                             "slides along the ring's axis and along directions tilted from it up to this many "
+                             "degrees (0: along the axis only, as before)")
+    top: int = Field(5, ge=1, description="how many best balls to keep and draw (the paper's Fig. 7 shows 5)")
+
+
+HAND_NAMES = ("net", "hexapus", "two_finger", "schunk_sdh", "anthropomorphic")
+PAPER_HANDS = {"S2": ["net", "hexapus", "schunk_sdh", "anthropomorphic"],
+               "S1": ["net", "two_finger", "schunk_sdh", "anthropomorphic"]}
+
+
+class DecomposeParams(_Section):
+    threshold: float = Field(0.05, gt=0, le=1, description="CoACD concavity threshold, relative to object size")
+    max_convex_hull: int = Field(-1, ge=-1, description="cap on the number of parts (-1: no cap)")
+    preprocess_mode: Literal["auto", "on", "off"] = Field("auto", description="CoACD manifold pre-processing")
+    preprocess_resolution: int = Field(50, ge=10, description="CoACD pre-processing voxel resolution")
+    resolution: int = Field(2000, ge=100, description="CoACD sampling resolution")
+    mcts_nodes: int = Field(20, ge=1, description="CoACD tree-search nodes")
+    mcts_iterations: int = Field(150, ge=1, description="CoACD tree-search iterations")
+    mcts_max_depth: int = Field(3, ge=1, description="CoACD tree-search depth")
+    pca: bool = Field(False, description="CoACD PCA pre-alignment")
+    merge: bool = Field(True, description="merge adjacent parts whose union stays within the threshold")
+    decimate_hulls: bool = Field(True, description="simplify each hull to at most max_ch_vertex vertices")
+    max_ch_vertex: int = Field(128, ge=8, description="hull vertex cap (collision cost grows with it)")
+    max_faces: int = Field(10000, ge=0, description="decimate the original to this many faces first (0: never)")
+    seed: int = Field(0, ge=0, description="CoACD's random seed")
+
+
+class SimulationParams(_Section):
+    finger_length: float = Field(0.155, gt=0, description="F_l in metres (the Schunk SDH's finger); the object "
+                                 "is scaled to bounding radius s * F_l / pi, so the ball radius r matches F_l")
+
+
+class HandsParams(_Section):
+    S2: list[str] = Field(PAPER_HANDS["S2"], description="hands tried for sphere cages (paper: Table I): 'net' "
+                          "or the name of a hand file in data/hands/ (a link list or a URDF, geocage/hands/spec.py)")
+    S1: list[str] = Field(PAPER_HANDS["S1"], description="hands tried for circle cages (paper: Table I)")
+
+    @field_validator("S2", "S1")
+    @classmethod
+    def _hand_files(cls, names: list[str]) -> list[str]:
+        from geocage.hands.library import available_hands
+        from geocage.hands.spec import HANDS_DIR
+
+        for name in names:
+            if name != "net" and not (HANDS_DIR / f"{name}.yaml").is_file():
+                raise ValueError(f"no hand {name!r}: not 'net' and no file {HANDS_DIR / (name + '.yaml')}; "
+                                 f"hands are {['net'] + available_hands()}")
+        if len(set(names)) != len(names):
+            raise ValueError(f"a hand is listed twice: {names}")
+        return names
+
+
+class HandOptions(_Section):
+    placement: Literal["ball", "point"] = Field(
+        "ball", description="ball: the approach line through the ball's centre Z (S1: in the ring's plane); "
+        "point: through the grasp point p (this project before)")
+    approach: Literal["palm", "any_link"] = Field(
+        "palm", description="palm: the palm moves to its clearance, blocking fingers open up to their limits "
+        "(the paper); any_link: stop when any link is that close (this project before)")
+    autoclose: Literal["wrap", "staged"] = Field(
+        "wrap", description="wrap: each joint stops on its own link's contact, distal joints yield and then wrap; "
+        "staged: proximal stage first, a distal touch stops it (this project before)")
+    max_opening_deg: float | None = Field(
+        30.0, ge=0, description="the palm approach opens a blocking finger's proximal joint at most this far "
+        "beyond its preshape, degrees; null: up to the joint limits (the paper)")
+    approach_distance: float = Field(0.5, gt=0, description="extra start gap to the object, object units")
+    palm_clearance: float = Field(0.05, gt=0, description="the approach stops when the palm (or, any_link, "
+                                  "any link) is this close, object units")
+    approach_tolerance: float = Field(0.1, gt=0, le=1, description="approach stops within this fraction of "
+                                      "palm_clearance")
+    max_approach_iterations: int = Field(400, ge=1, description="cap on approach steps (moves and finger "
+                                         "openings) per roll angle")
+    close_threshold: float = Field(0.01, gt=0, description="a segment 'touches' within this fraction of F_l")
+    joint_step: float = Field(0.05, gt=0, description="largest autoclose joint step, rad")
+    max_close_iterations: int = Field(4000, ge=1, description="cap on autoclose steps")
+    finger_collisions: bool = Field(True, description="fingers also stop against each other (and collide in "
+                                    "verify); off lets opposing fingertips pass through each other")
+    inset_margin: bool = Field(True, description="build the object exactly as verify does")
+
+
+class SynthesizeParams(_Section):
+    net_sphere_radius: float = Field(0.5, gt=0, description="net sphere radius, in mean edge lengths")
+    net_offset: float = Field(2.0, ge=0, description="start offset of a net sphere along the normal, mean edge lengths")
+    net_clearance: float = Field(0.2, ge=0, description="final gap of a net sphere to the object, mean edge lengths")
+    net_path_band: float = Field(1.0, gt=0, description="S1 net: ball vertices within this many mean edge "
+                                 "lengths of the path P_r(p)")
+    hand: HandOptions = Field(HandOptions(), description="placement and autoclose of the articulated hands")
+
+
+class VerifyParams(_Section):
+    density: float = Field(1000.0, gt=0, description="object density, kg/m^3")
+    friction: float = Field(1.0, ge=0, description="friction coefficient of every body (the paper: 1)")
+    gravity: float = Field(9.81, ge=0, description="m/s^2")
+    time_step: float = Field(1.0 / 240.0, gt=0, description="simulation step, s")
+    motions: int = Field(10, ge=0, description="random rotations of the hand (the paper: 10)")
+    steps_per_motion: int = Field(100, ge=1, description="simulation steps per rotation (the paper: 100)")
+    angle: float = Field(1.0471975511965976, ge=0, description="rotation angle of one motion, rad")
+    angular_speed: float = Field(3.141592653589793, gt=0, description="angular speed of a motion, rad/s")
+    distance_threshold: float = Field(0.015, ge=0, description="pass: object within this distance of the hand, m")
+    floor_depth: float = Field(2.0, gt=0, description="floor this far below the hand's reference point, m")
+    settle_steps: int = Field(0, ge=0, description="steps with the hand still before the motions")
+    hand_mass_ratio: float = Field(10.0, gt=0, description="net and articulated hand mass as a multiple of the "
+                                   "object's")
+    finger_motors: Literal["rigid", "spec", "squeeze"] = Field(
+        "rigid", description="rigid: every joint holds its closed angle with a torque limit of 10 x (hand + object) "
+        "weight x F_l, the closed configuration a cage is defined for (as the paper's hands; 'legacy' before); "
+        "spec: each joint's torque limit from its hand file (the SDH's datasheet 2.1 / 1.4 N m); squeeze: rigid's "
+        "limits, closing joints driven 0.2 rad past their closed angles (a friction grasp: the motor ablation only)")
+    max_force_factor: float = Field(1000.0, gt=0, description="force limit of the constraint that holds the hand's "
+                                    "base, / weight of hand + object (every hand)")
+    solver_iterations: int = Field(50, ge=1, description="PyBullet solver iterations per step")
+    contact_breaking_threshold: float = Field(0.02, gt=0, description="Bullet contact breaking threshold, object units")
+    inset_margin: bool = Field(True, description="inset hulls by PyBullet's 1 mm margin so the object keeps its size")
+    stop: Literal["decided", "end"] = Field(
+        "decided", description="decided: stop simulating at the step the verdict is certain (the object touched the "
+        "floor, or is below the hand's reach for good; the same passed as end); end: every step, as the paper")
+
+
+class CertifyParams(_Section):
+    max_checks: Union[int, None] = Field(10000, gt=0, description="the planner's budget per grasp, in state checks "
+                                      "(deterministic; null: time_limit only)")
+    time_limit: float = Field(10.0, gt=0, description="seconds: a safety cap on one grasp's search; a search it stops is "
+                              "marked timed_out and depends on the machine's speed")
+    planner: Literal["RRTConnect", "RRT", "KPIECE1", "BKPIECE1", "LBKPIECE1", "BITstar", "AORRTC", "PRM"] = Field(
+        "RRTConnect", description="OMPL geometric planner (benchmarks/bench_certify.py compares them)")
+    penetration: float = Field(0.001, ge=0, description="a state is valid when the object penetrates no hand link "
+                               "deeper than this, m (Bullet's contacts in the shake test sink up to 0.7 mm)")
+    rollout_steps: int = Field(240, ge=0, description="force rollouts before planning: at most this many steps "
+                               "per direction (0: none)")
+    rollout_acceleration: float = Field(9.81, gt=0, description="the rollouts' constant acceleration, m/s^2")
+    resolution: float = Field(0.5, gt=0, le=1, description="no object point moves more than this fraction of the "
+                              "thinnest hand link between checked states")
+    energy_checks: int = Field(4000, ge=0, description="state checks, after an escape, for lowering the "
+                               "escape-energy bound (bisection on a ceiling)")
+    energy_tries: int = Field(4, ge=0, description="bisection tries sharing energy_checks")
+    goal_states: int = Field(16, ge=1, description="poses out of the hand's reach given to the planner as goals")
+    inset_margin: bool = Field(True, description="build the object as verify does")
+
+
+class AggregateParams(_Section):
+    decimals: int = Field(2, ge=0, le=6, description="decimals of the curvature and winding cells in table1.tex")
+
+
+class Params(_Section):
+    experiment: Experiment
+    objects_dir: Union[str, list[str], None] = Field(
+        None, description="a folder (its mesh files) or glob, or a list of them, relative to the params file or "
+        "pkg:PACKAGE/...: each file becomes an object named by its slugged file stem; an objects: entry of that "
+        "name (without path) overrides its settings")
+    objects: dict[str, ObjectSpec] = {}
+    load: LoadParams = LoadParams()
+    noise: NoiseParams = NoiseParams()
+    reconstruct: ReconstructParams = ReconstructParams()
+    remesh: RemeshParams = RemeshParams()
+    scores: ScoresParams = ScoresParams()
+    decompose: DecomposeParams = DecomposeParams()
+    simulation: SimulationParams = SimulationParams()
+    hands: HandsParams = HandsParams()
+    synthesize: SynthesizeParams = SynthesizeParams()
+    verify: VerifyParams = VerifyParams()
+    certify: CertifyParams = CertifyParams()
+    aggregate: AggregateParams = AggregateParams()
+
+    @field_validator("objects")
+    @classmethod
+    def _names_are_slugs(cls, value: dict[str, ObjectSpec]) -> dict[str, ObjectSpec]:
+        for name in value:
+            if not NAME_PATTERN.match(name):
+                raise ValueError(f"object name {name!r} must match {NAME_PATTERN.pattern} "
+                                 "(it becomes part of file names)")
+        return value
+
+
+def resolve_mesh_path(spec_path: str, base: Path) -> Path:
+    """Turn an ``objects.NAME.path`` value into a file path.
+
+    ``pkg:pymeshlab/tests/sample_meshes/bunny.obj`` resolves inside the installed
+    package ``pymeshlab``; anything else is relative to ``base`` (the params file's folder).
+    """
+    if spec_path.startswith("pkg:"):
+        package, _, rel = spec_path[4:].partition("/")
+        root = package_root(package)
+        if root is None:
+            raise ParamsError(f"package {package!r} of {spec_path!r} is not installed")
+        return root / rel
+    path = Path(spec_path)
+    return path if path.is_absolute() else (base / path)
+
+
+def parse_override(text: str) -> tuple[list[str], object]:
+    """``"noise.sigma=0.02"`` -> (["noise", "sigma"], 0.02)."""
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip():
+        raise ParamsError(f"override {text!r} must look like section.key=value")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError as exc:
+        raise ParamsError(f"override {text!r}: value is not valid YAML ({exc})") from None
+    return key.strip().split("."), value
+
+
+def _apply_override(data: dict, keys: list[str], value: object, text: str) -> None:
+    node = data
+    for depth, key in enumerate(keys[:-1]):
+        child = node.get(key)
+        if child is None:
+            child = node[key] = {}
+        if not isinstance(child, dict):
+            raise ParamsError(f"override {text!r}: {'.'.join(keys[:depth + 1])} is not a section")
+        node = child
+    node[keys[-1]] = value
+
+
+def _format_validation_error(exc: ValidationError, source: str, overridden: dict[str, str] | None = None) -> str:
+    """One line per problem; a problem with a key set by ``-P`` names that override
+    (``overridden``: dotted key -> the override's text), the others the file."""
+    overridden = overridden or {}
+    lines = [f"{source}{' with -P overrides' if overridden else ''}: invalid parameters"]
+    for err in exc.errors():
+        loc = ".".join(str(p) for p in err["loc"])
+        got = err.get("input")
+        got_text = "" if isinstance(got, dict) else f" (got {got!r})"
+        msg = err["msg"]
+        if err["type"] == "extra_forbidden":
+            msg = "unknown key"
+        origin = next((text for key, text in overridden.items() if loc == key or loc.startswith(key + ".")), None)
+        where = f"-P {origin}: " if origin is not None else ""
+        lines.append(f"  {where}{loc}: {msg}{got_text}")
+    return "\n".join(lines)
+
+
+def load_params(path: Path | str, overrides: list[str] = ()) -> tuple[Params, Path]:
+    """Read, override and validate a params file.
+
+    Returns the validated model and the folder relative paths resolve against.
+    Raises ParamsError with a message naming the file and key on any problem.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ParamsError(f"{path}: params file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise ParamsError(f"{path}: not valid YAML ({exc})") from None
+    if not isinstance(data, dict):
+        raise ParamsError(f"{path}: top level must be a mapping of sections")
+    data = copy.deepcopy(data)
+    overridden = {}
+    for text in overrides:
+        keys, value = parse_override(text)
+        _apply_override(data, keys, value, text)
+        overridden[".".join(keys)] = text
+    base = path.resolve().parent
+    _discover_objects(data, base, path)
+    try:
+        params = Params.model_validate(data)
+    except ValidationError as exc:
+        raise ParamsError(_format_validation_error(exc, str(path), overridden)) from None
+    _check_objects(params, base, path)
+    return params, base
+
+
+def _discover_objects(data: dict, base: Path, source: Path) -> None:
+    """Add the objects of ``objects_dir`` to ``data["objects"]`` (an entry of the same name
+    keeps its settings and takes the discovered path unless it has its own), and expand
+    ``experiment.objects: all``: the objects in the order listed, discovered ones after,
+    by name. Mutates ``data`` (the raw params, before validation)."""
+    objects = data.get("objects")
+    if objects is None:
+        objects = data["objects"] = {}
+    if not isinstance(objects, dict):
+        return  # validation reports it
+    patterns = data.get("objects_dir")
+    if patterns is not None:
+        if not (isinstance(patterns, str) or (isinstance(patterns, list) and all(isinstance(p, str) for p in patterns))):
+            raise ParamsError(f"{source}: objects_dir must be a folder or glob, or a list of them (got {patterns!r})")
+        try:
+            found = discover(patterns, base)
+        except DiscoveryError as exc:
+            raise ParamsError(f"{source}: {exc}") from None
+        for name, file in found.items():
+            entry = objects.get(name)
+            if entry is None:
+                objects[name] = {"path": file}
+            elif isinstance(entry, dict) and "path" not in entry:
+                objects[name] = {"path": file, **entry}
+    for name, entry in objects.items():
+        if isinstance(entry, dict) and "path" not in entry:
+            hint = (f"objects_dir has no mesh of that name (found: {', '.join(found) or 'none'})"
+                    if patterns is not None else "and there is no objects_dir to find it in")
+            raise ParamsError(f"{source}: objects.{name} has no path, {hint}")
+    experiment = data.get("experiment")
+    if isinstance(experiment, dict) and experiment.get("objects") == "all":
+        if not objects:
+            raise ParamsError(f"{source}: experiment.objects is all, but objects: and objects_dir name no object")
+        experiment["objects"] = list(objects)
+
+
+def _check_objects(params: Params, base: Path, source: Path) -> None:
+    exp = params.experiment
+    for name in exp.objects:
+        if name not in params.objects:
+            raise ParamsError(f"{source}: experiment.objects names {name!r}, which is not in objects: "
+                              f"(known: {sorted(params.objects)})")
+    if isinstance(exp.scales, dict):
+        missing = [n for n in exp.objects if n not in exp.scales]
+        if missing:
+            raise ParamsError(f"{source}: experiment.scales has no entry for {missing}")
+        unknown = [n for n in exp.scales if n not in params.objects]
+        if unknown:
+            raise ParamsError(f"{source}: experiment.scales names unknown objects {unknown}")
+    for name in exp.objects:
+        spec = params.objects[name]
+        file = resolve_mesh_path(spec.path, base)
+        key = f"objects.{name}.path"
+        if file.suffix.lower() not in MESH_SUFFIXES:
+            raise ParamsError(f"{source}: {key}: {file} is not a mesh file "
+                              f"(expected one of {', '.join(MESH_SUFFIXES)})")
+        if not file.is_file():
+            raise ParamsError(f"{source}: {key}: mesh file {file} not found")

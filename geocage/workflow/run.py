@@ -1,0 +1,257 @@
+"""Running the graph: what is not cached is computed in dependency order, in this
+process or a pool of worker processes (or on a Dask cluster, geocage.workflow.cluster);
+a failed task blocks only the tasks that need its output. Ctrl-C and SIGTERM stop the
+workers and keep every finished artefact; progress and the closing summary lines.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import heapq
+import multiprocessing
+import os
+import shutil
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+
+from geocage.workflow import scheduling
+from geocage.workflow.cache import Store, Task
+from geocage.workflow.execute import execute_safely
+from geocage.workflow.graph import STAGES
+
+
+class _InlineExecutor(cf.Executor):
+    """Runs each submitted call at once in this process."""
+
+    def submit(self, fn, /, *args, **kwargs):
+        future: cf.Future = cf.Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller through the future
+            future.set_exception(exc)
+        return future
+
+
+@dataclass
+class RunReport:
+    computed: dict[str, int] = field(default_factory=dict)
+    cached: dict[str, int] = field(default_factory=dict)
+    failed: list[tuple[str, str]] = field(default_factory=list)
+    blocked: list[tuple[str, str]] = field(default_factory=list)
+    warnings: list[tuple[str, str]] = field(default_factory=list)
+    damaged: list[tuple[str, str]] = field(default_factory=list)
+    tracebacks: dict[str, str] = field(default_factory=dict)  # task name -> traceback of its failure
+
+    def count(self, table: dict, stage: str) -> None:
+        table[stage] = table.get(stage, 0) + 1
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed and not self.blocked
+
+    def stage_counts(self, stage: str) -> dict[str, int]:
+        """Tasks of ``stage`` computed, cached, failed and blocked in this run."""
+        def of_stage(entries):
+            return sum(name == stage or name.startswith(stage + "[") for name, _ in entries)
+
+        return {"computed": self.computed.get(stage, 0), "cached": self.cached.get(stage, 0),
+                "failed": of_stage(self.failed), "blocked": of_stage(self.blocked)}
+
+
+def plan(tasks: list[Task], store: Store, force_stages: set[str] | None, report: RunReport) -> list[Task]:
+    """The tasks that need computing (missing, damaged or forced), in graph order."""
+    todo = []
+    for task in tasks:
+        forced = force_stages is not None and (not force_stages or task.stage in force_stages)
+        problem = store.check(task.stage, task.key)
+        if problem not in (None, "missing"):
+            report.damaged.append((task.name, problem))
+        if forced or problem is not None:
+            todo.append(task)
+    return todo
+
+
+def uncached_inputs(task: Task, known: set[str], store: Store) -> list[str]:
+    """Names of the task's inputs that are neither in ``known`` (keys cached or to be
+    computed in this run) nor whole in the store."""
+    return [d.name for d in task.inputs.values() if d.key not in known and store.check(d.stage, d.key) is not None]
+
+
+def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None = None, jobs: int | None = 1,
+              executor: cf.Executor | None = None, progress: bool = True, log=print) -> RunReport:
+    """Compute every task of ``tasks`` that is not cached; return counts and failures.
+
+    Ready tasks start in the order of their bottom level (geocage.workflow.scheduling: long
+    chains first); with this function's own pool at most ``jobs`` run at a time, so
+    the choice is made when a worker is free. ``jobs=None`` picks the number of workers
+    (:func:`geocage.workflow.scheduling.auto_jobs`: one when the work is too small for a pool)."""
+    report = RunReport()
+    todo = plan(tasks, store, force_stages, report)
+    for name, problem in report.damaged:
+        log(f"warning: damaged artefact for {name}: {problem}; recomputing it")
+    todo_keys = {t.key for t in todo}
+    for task in tasks:
+        if task.key not in todo_keys:
+            report.count(report.cached, task.stage)
+    forced = {t.key for t in todo if force_stages is not None and (not force_stages or t.stage in force_stages)}
+    if jobs is None:
+        jobs = scheduling.auto_jobs(todo, os.cpu_count() or 1)
+    priority = scheduling.bottom_levels(todo)
+    order = {t.key: index for index, t in enumerate(todo)}
+    # dependants inside todo, and how many of its inputs each task still waits for
+    children: dict[str, list[Task]] = {t.key: [] for t in todo}
+    waits: dict[str, int] = {}
+    for task in todo:
+        deps = {dep.key for dep in task.inputs.values() if dep.key in todo_keys}
+        waits[task.key] = len(deps)
+        for dep in deps:
+            children[dep].append(task)
+    ready = [(-priority[t.key], order[t.key], t) for t in todo if waits[t.key] == 0]
+    heapq.heapify(ready)
+    failed_keys: set[str] = set()
+    # artefacts known whole: verified by plan() or committed in this run; only other
+    # inputs (those of --only, outside the selection) need checking before a task starts
+    whole = {t.key for t in tasks if t.key not in todo_keys}
+    running: dict[cf.Future, Task] = {}
+    own_executor = executor is None
+    if executor is None:
+        # spawn, not fork: the parent has rerun's threads running, and fork copies locks held by them
+        executor = _InlineExecutor() if jobs <= 1 else cf.ProcessPoolExecutor(
+            max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
+            initializer=_worker_started, initargs=(os.getpid(),))
+    limit = max(jobs, 1) if own_executor else len(todo) + 1  # a Dask cluster schedules by itself
+    bar = _progress_bar(len(todo), progress)
+
+    def block(task: Task, reason: str) -> None:
+        """Mark ``task`` and, transitively, everything that reads it as not run."""
+        stack = [(task, reason)]
+        while stack:
+            current, why = stack.pop()
+            if current.key in failed_keys:
+                continue
+            failed_keys.add(current.key)
+            report.blocked.append((current.name, why))
+            bar.update(1)
+            stack.extend((child, "an input task failed") for child in children[current.key])
+
+    def release(task: Task) -> None:
+        for child in children[task.key]:
+            waits[child.key] -= 1
+            if waits[child.key] == 0 and child.key not in failed_keys:
+                heapq.heappush(ready, (-priority[child.key], order[child.key], child))
+
+    try:
+        while ready or running:
+            while ready and len(running) < limit:
+                _, _, task = heapq.heappop(ready)
+                if task.key in failed_keys:
+                    continue
+                missing = uncached_inputs(task, whole, store)
+                if missing:
+                    block(task, f"needs {', '.join(missing)}, not cached")
+                    continue
+                running[executor.submit(execute_safely, task.spec(store.root), task.key in forced)] = task
+            if not running:
+                continue
+            done, _ = cf.wait(list(running), return_when=cf.FIRST_COMPLETED)
+            for future in sorted(done, key=lambda f: order[running[f].key]):
+                task = running.pop(future)
+                result = future.result()
+                bar.update(1)
+                bar.set_postfix_str(task.name, refresh=False)
+                if result["status"] == "failed":
+                    report.failed.append((task.name, result["error"]))
+                    report.tracebacks[task.name] = result.get("traceback", "")
+                    log(f"error: {task.name}: {result['error']}")
+                    failed_keys.add(task.key)
+                    for child in children[task.key]:
+                        block(child, "an input task failed")
+                    continue
+                whole.add(task.key)
+                report.count(report.computed if result["status"] == "computed" else report.cached, task.stage)
+                for message in result.get("warnings", []):
+                    report.warnings.append((task.name, message))
+                    log(f"warning: {task.name}: {message}")
+                release(task)
+    except KeyboardInterrupt:  # Ctrl-C, or SIGTERM through pipeline.py's handler (Terminated)
+        for future in running:
+            future.cancel()
+        if own_executor and isinstance(executor, cf.ProcessPoolExecutor):
+            _stop_workers(executor, store, list(running.values()))
+        raise
+    finally:
+        bar.close()
+        if own_executor:
+            executor.shutdown(wait=True, cancel_futures=True)
+    return report
+
+
+class Terminated(KeyboardInterrupt):
+    """The run was asked to stop (SIGTERM)."""
+
+
+def _stop_workers(executor: cf.ProcessPoolExecutor, store: Store, running: list[Task]) -> None:
+    """Terminate the pool's workers now (their tasks are lost, finished artefacts are
+    kept) and remove the work folders they left."""
+    workers = list(getattr(executor, "_processes", {}).values())
+    for process in workers:
+        with contextlib.suppress(OSError, ValueError):
+            process.terminate()
+    for process in workers:
+        with contextlib.suppress(OSError, ValueError, AssertionError):
+            process.join(5.0)
+    pids = {str(process.pid) for process in workers}
+    for task in running:
+        for work in (store.root / task.stage / ".tmp").glob(f"{task.key}.*"):  # KEY.PID.RANDOM
+            if work.name.split(".")[1] in pids:
+                shutil.rmtree(work, ignore_errors=True)
+
+
+def _worker_started(parent: int) -> None:
+    """Initializer of the pool's workers: a worker exits within about a second of the
+    pipeline's process dying, however it died (SIGKILL, the out-of-memory killer). On
+    Linux the kernel sends it SIGTERM then (PR_SET_PDEATHSIG); everywhere a thread
+    checks once a second that its parent is still the pipeline's process."""
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), name="geocage-parent-watch", daemon=True).start()
+
+
+def _watch_parent(parent: int) -> None:
+    while True:
+        time.sleep(1.0)
+        if os.getppid() != parent:
+            os._exit(1)
+
+
+def _progress_bar(total: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="task", desc="tasks", disable=not enabled or total == 0,
+                dynamic_ncols=True, file=sys.stderr)
+
+
+def summary_lines(tasks: list[Task], report: RunReport) -> list[str]:
+    lines = []
+    for stage in STAGES:
+        if not any(t.stage == stage for t in tasks):
+            continue
+        counts = report.stage_counts(stage)
+        line = f"{stage}: {counts['computed']} computed, {counts['cached']} cached"
+        if counts["failed"]:
+            line += f", {counts['failed']} failed"
+        if counts["blocked"]:
+            line += f", {counts['blocked']} blocked"
+        lines.append(line)
+    return lines
+
+
