@@ -338,68 +338,43 @@ def gc(argv: list[str]) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if argv[:1] == ["show"]:
-        return show(argv[1:])
-    if argv[:1] == ["gc"]:
-        return gc(argv[1:])
-    if argv[:1] == ["status"]:
-        return status(argv[1:])
-    args = parse_args(argv)
-    if args.check_cache:
-        return check_cache(Store(args.store))
-    try:
-        params, base = load_params(args.params, args.overrides)
-    except ParamsError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    store = Store(Path(args.store).resolve())  # absolute: workers elsewhere get the same path
-    graph = build_graph(params, base)
-    try:
-        tasks = _selected(args, graph)
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    force = None if args.force is None else ({args.force} if args.force else set())
+def _dask_executor(address: str, store: Store, stages: set[str]):
+    """(client, executor) for the Dask scheduler at ``address`` once its workers are checked
+    to run this experiment's code; or an error message."""
+    from distributed import Client
 
-    if args.dry_run:
-        return dry_run(tasks, store, force, why=args.why)
-    store.clean_tmp()
-    started = now()
-    client = None
-    executor = None
-    if args.scheduler:
-        from distributed import Client
+    try:
+        client = Client(address, timeout=30)
+    except (OSError, TimeoutError) as exc:
+        return None, f"error: cannot reach the Dask scheduler at {address}: {exc}"
+    problems = check_workers(client, store.root, stages)
+    if problems:
+        client.close()
+        return None, "\n".join([f"error: the Dask workers at {address} cannot run this experiment:",
+                                *(f"  {line}" for line in problems)])
+    return client, client.get_executor()
 
-        try:
-            client = Client(args.scheduler, timeout=30)
-        except (OSError, TimeoutError) as exc:
-            print(f"error: cannot reach the Dask scheduler at {args.scheduler}: {exc}", file=sys.stderr)
-            return 2
-        problems = check_workers(client, store.root, {t.stage for t in tasks})
-        if problems:
-            print(f"error: the Dask workers at {args.scheduler} cannot run this experiment:", file=sys.stderr)
-            for line in problems:
-                print(f"  {line}", file=sys.stderr)
-            client.close()
-            return 2
-        executor = client.get_executor()
+
+def _run(args, tasks, store: Store, force, executor):
+    """run_graph with SIGTERM turned into a clean stop; (report, None) or (None, exit status)."""
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
-        report = run_graph(tasks, store, force_stages=force, jobs=args.jobs, executor=executor,
-                           progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr))
+        return run_graph(tasks, store, force_stages=force, jobs=args.jobs, executor=executor,
+                         progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr)), None
     except Terminated:
         print("terminated (SIGTERM): workers stopped, finished artefacts are kept; rerun to continue",
               file=sys.stderr)
-        return 143
+        return None, 143
     except KeyboardInterrupt:
         print("interrupted: workers stopped, finished artefacts are kept; rerun to continue", file=sys.stderr)
-        return 130
+        return None, 130
     finally:
         signal.signal(signal.SIGTERM, previous)
-        if client is not None:
-            client.close()
+
+
+def _publish(args, argv, params, graph, tasks, store: Store, report, started) -> None:
+    """Merged recordings, tables and run.json: into reports/ after a complete run, else into
+    a new reports/partial/ folder; Table I printed when it was made."""
     partial = partial_reasons(args, report)
     target = Path(args.reports) if not partial else partial_folder(Path(args.reports))
     if partial:
@@ -424,23 +399,71 @@ def main(argv: list[str] | None = None) -> int:
     if published and table in published:
         print(f"\nTable I ({params.experiment.name}; tables and plots in {relative(target)}/):")
         print(table.read_text())
+
+
+def _report_failures(report, debug: bool) -> int:
+    """List the failed and blocked tasks on standard error; the exit status (1 if any)."""
+    if not (report.failed or report.blocked):
+        return 0
+    print(f"\n{len(report.failed)} task(s) failed, {len(report.blocked)} not run because of them:",
+          file=sys.stderr)
+    for name, error in report.failed:
+        print(f"  FAILED {name}: {error}", file=sys.stderr)
+        if debug and report.tracebacks.get(name):
+            print("    " + report.tracebacks[name].replace("\n", "\n    "), file=sys.stderr)
+    if report.failed and not debug:
+        print("  (--debug prints each failure's traceback)", file=sys.stderr)
+    for name, reason in report.blocked[:20]:
+        print(f"  not run {name}: {reason}", file=sys.stderr)
+    if len(report.blocked) > 20:
+        print(f"  ... and {len(report.blocked) - 20} more not run", file=sys.stderr)
+    return 1
+
+
+SUBCOMMANDS = {"show": show, "gc": gc, "status": status}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] and argv[0] in SUBCOMMANDS:
+        return SUBCOMMANDS[argv[0]](argv[1:])
+    args = parse_args(argv)
+    if args.check_cache:
+        return check_cache(Store(args.store))
+    try:
+        params, base = load_params(args.params, args.overrides)
+    except ParamsError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    store = Store(Path(args.store).resolve())  # absolute: workers elsewhere get the same path
+    graph = build_graph(params, base)
+    try:
+        tasks = _selected(args, graph)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    force = None if args.force is None else ({args.force} if args.force else set())
+    if args.dry_run:
+        return dry_run(tasks, store, force, why=args.why)
+    store.clean_tmp()
+    started = now()
+    client = executor = None
+    if args.scheduler:
+        client, executor = _dask_executor(args.scheduler, store, {t.stage for t in tasks})
+        if client is None:
+            print(executor, file=sys.stderr)
+            return 2
+    try:
+        report, status_code = _run(args, tasks, store, force, executor)
+    finally:
+        if client is not None:
+            client.close()
+    if report is None:
+        return status_code
+    _publish(args, argv, params, graph, tasks, store, report, started)
     for line in summary_lines(tasks, report):
         print(line)
-    if report.failed or report.blocked:
-        print(f"\n{len(report.failed)} task(s) failed, {len(report.blocked)} not run because of them:",
-              file=sys.stderr)
-        for name, error in report.failed:
-            print(f"  FAILED {name}: {error}", file=sys.stderr)
-            if args.debug and report.tracebacks.get(name):
-                print("    " + report.tracebacks[name].replace("\n", "\n    "), file=sys.stderr)
-        if report.failed and not args.debug:
-            print("  (--debug prints each failure's traceback)", file=sys.stderr)
-        for name, reason in report.blocked[:20]:
-            print(f"  not run {name}: {reason}", file=sys.stderr)
-        if len(report.blocked) > 20:
-            print(f"  ... and {len(report.blocked) - 20} more not run", file=sys.stderr)
-        return 1
-    return 0
+    return _report_failures(report, args.debug)
 
 
 if __name__ == "__main__":

@@ -15,8 +15,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from geocage.workflow.cache import Store  # noqa: E402
-from geocage.workflow.params import load_params  # noqa: E402
 from geocage.workflow.graph import build_graph  # noqa: E402
+from geocage.workflow.params import load_params  # noqa: E402
 
 
 def ablation_parser(doc: str) -> argparse.ArgumentParser:

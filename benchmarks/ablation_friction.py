@@ -19,8 +19,8 @@ from pathlib import Path
 import pandas as pd
 from ablation import ablation_parser, run_pipeline, verify_table
 
-from geocage.workflow.cache import Store
 from geocage.reporting.tables import HAND_TITLES, wilson_interval
+from geocage.workflow.cache import Store
 
 FRICTIONS = (1.0, 0.3, 0.0)
 

@@ -27,8 +27,8 @@ from ablation import ablation_parser, run_pipeline, verify_table
 from machine import describe
 
 from geocage.workflow.cache import Store
-from geocage.workflow.params import load_params
 from geocage.workflow.graph import build_graph
+from geocage.workflow.params import load_params
 
 STAGES = ("decompose", "synthesize", "verify")
 

@@ -30,10 +30,10 @@ from pathlib import Path
 import pandas as pd
 from ablation import ablation_parser, run_pipeline, verify_table
 
-from geocage.workflow.cache import Store
-from geocage.workflow.params import load_params
 from geocage.reporting.tables import HAND_TITLES, wilson_interval
+from geocage.workflow.cache import Store
 from geocage.workflow.graph import PAPER_TABLE
+from geocage.workflow.params import load_params
 
 MODES = ("rigid", "spec", "squeeze")
 

@@ -29,11 +29,12 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from ablation import ablation_parser, run_pipeline  # noqa: E402
-from geocage.workflow.cache import Store  # noqa: E402
+
 from geocage.mesh.io import read_ply  # noqa: E402
-from geocage.workflow.params import load_params  # noqa: E402
-from geocage.workflow.graph import build_graph  # noqa: E402
 from geocage.reporting.tables import HAND_TITLES, wilson_interval  # noqa: E402
+from geocage.workflow.cache import Store  # noqa: E402
+from geocage.workflow.graph import build_graph  # noqa: E402
+from geocage.workflow.params import load_params  # noqa: E402
 
 RANKINGS = ("paper", "holdable")
 

@@ -36,14 +36,14 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from geocage.workflow.cache import Store  # noqa: E402
-from geocage.workflow.params import load_params  # noqa: E402
 from geocage.workflow.graph import build_graph  # noqa: E402
+from geocage.workflow.params import load_params  # noqa: E402
 
 
 def run_one(job: dict) -> dict:
-    from geocage.sim.escape import certify_grasp
     from geocage.grasp.closed import hand_from_grasp
     from geocage.mesh.parts import load_parts
+    from geocage.sim.escape import certify_grasp
 
     grasp = json.loads((Path(job["grasp"]) / "grasp.json").read_text())
     parts = load_parts(Path(job["parts"]) / "parts.npz")

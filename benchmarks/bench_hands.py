@@ -4,7 +4,7 @@ For every hand and each of its cages, on three objects at scale 1 (bounding radi
 metres_per_unit = F_l / pi, F_l = 0.155 m): a unit icosphere, a cube of bounding
 radius 1 and the project's dumbbells (three convex parts: two balls and the bar),
 grasped at the top (normal +z, major axis x, along the dumbbells' bar). One
-``geocage.grasp.synthesis.synthesize_hand_grasp`` then one ``stages.verify.verify_grasp``
+``geocage.grasp.synthesis.synthesize_hand_grasp`` then one ``geocage.sim.shake.verify_grasp``
 (1000 steps, default parameters) with ``articulated_hand_builder``; repeated
 ``--repeats`` times with seeds 0, 1, ... (one CSV row each; the summary
 printed is the median). Target: synthesize + verify < 3 s.
@@ -28,17 +28,18 @@ import time
 from pathlib import Path
 
 import numpy as np
-from machine import cpu_model
 import trimesh
+from machine import cpu_model
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from geocage.grasp.closed import articulated_hand_builder
 from geocage.grasp.synthesis import synthesize_hand_grasp  # noqa: E402
-from geocage.hands.library import load_hand
+from geocage.hands.library import load_hand  # noqa: E402
 from geocage.hands.spec import HAND_NAMES  # noqa: E402
-from stages.verify import verify_grasp  # noqa: E402
+from geocage.mesh.shapes import dumbbell_parts  # noqa: E402
+from geocage.sim.shake import verify_grasp  # noqa: E402
 
 FINGER_LENGTH = 0.155
 SCALE = 1
@@ -49,13 +50,7 @@ def objects() -> dict:
     ball = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
     half = 1.0 / np.sqrt(3.0)
     box = trimesh.creation.box(extents=[2 * half] * 3)
-    left = trimesh.creation.icosphere(subdivisions=3, radius=0.35)
-    right = left.copy()
-    left.apply_translation([-0.7, 0.0, 0.0])
-    right.apply_translation([0.7, 0.0, 0.0])
-    bar = trimesh.creation.cylinder(radius=0.12, height=1.4, sections=24)
-    bar.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
-    dumbbells = [(mesh.vertices / 1.05, mesh.faces) for mesh in (left, right, bar)]
+    dumbbells = dumbbell_parts()
     return {"sphere": ([(ball.vertices, ball.faces)], np.array([0.0, 0.0, 1.0])),
             "box": ([(box.vertices, box.faces)], np.array([0.0, 0.0, half])),
             "dumbbells": (dumbbells, np.array([0.0, 0.0, 0.12 / 1.05]))}

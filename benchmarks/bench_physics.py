@@ -2,8 +2,8 @@
 
 For each object (normalised to bounding-sphere radius 1):
 
-* one convex decomposition (``stages.decompose.decompose_mesh``, default parameters);
-* one caging test of 1000 steps (``stages.verify.verify_grasp``) at scales 1 and 8,
+* one convex decomposition (``geocage.mesh.decompose.decompose_mesh``, default parameters);
+* one caging test of 1000 steps (``geocage.sim.shake.verify_grasp``) at scales 1 and 8,
   with a net of points over a plausible ball: the vertices of the object decimated to
   ~1000 vertices within Euclidean distance pi / s of its top-most vertex (at scale 1
   that is the whole object, a closed net), spheres of radius 0.5, offset 2 and
@@ -19,22 +19,20 @@ repository root::
 from __future__ import annotations
 
 import csv
-import os
-import platform
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
-from machine import describe
 import trimesh
+from machine import describe
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from geocage.mesh.decompose import decimate_mesh, decompose_mesh, decomposition_stats  # noqa: E402
 from geocage.grasp.net import net_of_points  # noqa: E402
-from stages.verify import verify_grasp  # noqa: E402
+from geocage.mesh.decompose import decimate_mesh, decompose_mesh, decomposition_stats  # noqa: E402
+from geocage.sim.shake import verify_grasp  # noqa: E402
 
 SAMPLES = ROOT / ".venv/lib/python3.11/site-packages/pymeshlab/tests/sample_meshes"
 OBJECTS = {

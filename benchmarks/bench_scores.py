@@ -1,4 +1,4 @@
-"""Time stages.scores.score_mesh on the remeshed bunny, beside a naive reference and the code before.
+"""Time geocage.scores.scoring.score_mesh on the remeshed bunny, beside a naive reference and the code before.
 
     python benchmarks/bench_scores.py [--runs 21] [--large-runs 5] [--large 20000] [--no-naive] [--baseline COMMIT]
 
@@ -30,6 +30,7 @@ import csv
 import sys
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from machine import describe, load_average
@@ -95,10 +96,29 @@ def remeshed_bunny(target: int) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64)
 
 
-def naive_scores(vertices: np.ndarray, faces: np.ndarray, radius: float):
-    """A first implementation: per vertex, a networkx Dijkstra for the hop ball, numpy for
-    the moments, and Python loops over the ball's faces for the winding path (same
-    definitions as stages.scores). Returns S, W (endpoints)."""
+class _NaiveMesh(NamedTuple):
+    """What the naive reference sets up once per mesh.
+
+    Attributes
+    ----------
+    curvature : (n,) float64, trimesh's vertex defects.
+    hops : int, the hop limit floor(r (1 + 1e-12) / mean edge length).
+    graph : networkx.Graph, the edge graph (unit weights).
+    face_list : list of (int, int, int), the faces.
+    half : dict, (u, w) -> the face holding half-edge u -> w.
+    around : dict, v -> the faces at v (list of int).
+    """
+
+    curvature: np.ndarray
+    hops: int
+    graph: object
+    face_list: list
+    half: dict
+    around: dict
+
+
+def _naive_mesh(vertices: np.ndarray, faces: np.ndarray, radius: float) -> _NaiveMesh:
+    """The naive reference's per-mesh set-up; vertices (n, 3) float64, faces (m, 3) int64."""
     import networkx as nx
     import trimesh
 
@@ -114,70 +134,101 @@ def naive_scores(vertices: np.ndarray, faces: np.ndarray, radius: float):
     for i, f in enumerate(face_list):
         for v in f:
             around.setdefault(v, []).append(i)
+    return _NaiveMesh(curvature, hops, graph, face_list, half, around)
+
+
+def naive_scores(vertices: np.ndarray, faces: np.ndarray, radius: float):
+    """A first implementation: per vertex, a networkx Dijkstra for the hop ball, numpy for
+    the moments, and Python loops over the ball's faces for the winding path (same
+    definitions as stages.scores). Returns S, W (endpoints)."""
+    import networkx as nx
+
+    mesh = _naive_mesh(vertices, faces, radius)
     n = len(vertices)
     sphere, winding = np.zeros(n), np.full(n, np.pi)
     for p in range(n):
-        ball = sorted(nx.single_source_dijkstra_path_length(graph, p, cutoff=hops))
-        inside = set(ball)
-        sphere[p] = curvature[ball].sum()
-        points = vertices[ball]
-        centre = points.mean(axis=0)
-        _, vectors = np.linalg.eigh(np.cov(points.T, bias=True))
-        axis = vectors[:, 2] * np.sign(vectors[np.abs(vectors[:, 2]).argmax(), 2])
-        d = {v: (vertices[v][0] - centre[0]) * axis[0] + (vertices[v][1] - centre[1]) * axis[1]
-             + (vertices[v][2] - centre[2]) * axis[2] for v in inside}
-        submesh = {i for v in ball for i in around.get(v, []) if all(u in inside for u in face_list[i])}
-        crossing = {i for i in submesh if len({d[v] >= 0 for v in face_list[i]}) == 2}
-        if not crossing:
-            continue
-        q, seed = p, None
-        while seed is None:
-            here = [i for i in around.get(q, []) if i in crossing]
-            if here:
-                seed = min(here)
-                break
-            options = [(abs(d[u]), u) for u in graph[q] if u in inside]
-            if options and min(options)[0] < abs(d[q]):
-                q = min(options)[1]
-            else:
-                seed = min((np.linalg.norm(vertices[list(face_list[i])].mean(axis=0) - vertices[p]), i)
-                           for i in sorted(crossing))[1]
-
-        def slot(i, leaving):
-            s = [d[v] >= 0 for v in face_list[i]]
-            return next(k for k in range(3) if s[k] == leaving and s[(k + 1) % 3] != leaving)
-
-        def edge_of(i, k):
-            return face_list[i][k], face_list[i][(k + 1) % 3]
-
-        def point(u, w):
-            t = min(max(d[u] / (d[u] - d[w]), 0.0), 1.0) if d[u] != d[w] else 0.5
-            return vertices[u] + t * (vertices[w] - vertices[u])
-
-        chain, closed = [seed], False
-        while True:
-            u, w = edge_of(chain[-1], slot(chain[-1], False))
-            following = half.get((w, u))
-            if following is None or following not in submesh:
-                break
-            if following == seed:
-                closed = True
-                break
-            chain.append(following)
-        while not closed:
-            u, w = edge_of(chain[0], slot(chain[0], True))
-            before = half.get((w, u))
-            if before is None or before not in submesh:
-                break
-            chain.insert(0, before)
-        if closed:
-            winding[p] = TWO_PI
-            continue
-        a = point(*edge_of(chain[0], slot(chain[0], True))) - centre
-        b = point(*edge_of(chain[-1], slot(chain[-1], False))) - centre
-        a, b = a - (a @ axis) * axis, b - (b @ axis) * axis
-        winding[p] = TWO_PI - np.arctan2(np.linalg.norm(np.cross(a, b)), a @ b)
+        ball = sorted(nx.single_source_dijkstra_path_length(mesh.graph, p, cutoff=mesh.hops))
+        sphere[p] = mesh.curvature[ball].sum()
+        winding[p] = _naive_winding(mesh, vertices, ball, p)
     return sphere, winding
+
+
+def _naive_winding(mesh: _NaiveMesh, vertices: np.ndarray, ball: list, p: int) -> float:
+    """W (endpoints) of the ball of p, ``ball`` its sorted vertices: pi when no face of
+    the ball crosses its plane, 2 pi for a closed path."""
+    inside = set(ball)
+    points = vertices[ball]
+    centre = points.mean(axis=0)
+    _, vectors = np.linalg.eigh(np.cov(points.T, bias=True))
+    axis = vectors[:, 2] * np.sign(vectors[np.abs(vectors[:, 2]).argmax(), 2])
+    d = {v: (vertices[v][0] - centre[0]) * axis[0] + (vertices[v][1] - centre[1]) * axis[1]
+         + (vertices[v][2] - centre[2]) * axis[2] for v in inside}
+    face_list = mesh.face_list
+    submesh = {i for v in ball for i in mesh.around.get(v, []) if all(u in inside for u in face_list[i])}
+    crossing = {i for i in submesh if len({d[v] >= 0 for v in face_list[i]}) == 2}
+    if not crossing:
+        return np.pi
+    seed = _naive_seed(mesh, vertices, inside, d, crossing, p)
+    chain, closed = _naive_chain(mesh, d, submesh, seed)
+    if closed:
+        return TWO_PI
+    a = _naive_point(vertices, d, *_naive_edge(mesh, d, chain[0], True)) - centre
+    b = _naive_point(vertices, d, *_naive_edge(mesh, d, chain[-1], False)) - centre
+    a, b = a - (a @ axis) * axis, b - (b @ axis) * axis
+    return TWO_PI - np.arctan2(np.linalg.norm(np.cross(a, b)), a @ b)
+
+
+def _naive_seed(mesh: _NaiveMesh, vertices: np.ndarray, inside: set, d: dict, crossing: set, p: int) -> int:
+    """The seed face of p's path: descend |d| from p to a vertex with a crossing face, else
+    the crossing face whose centroid is nearest to x_p."""
+    q, seed = p, None
+    while seed is None:
+        here = [i for i in mesh.around.get(q, []) if i in crossing]
+        if here:
+            seed = min(here)
+            break
+        options = [(abs(d[u]), u) for u in mesh.graph[q] if u in inside]
+        if options and min(options)[0] < abs(d[q]):
+            q = min(options)[1]
+        else:
+            seed = min((np.linalg.norm(vertices[list(mesh.face_list[i])].mean(axis=0) - vertices[p]), i)
+                       for i in sorted(crossing))[1]
+    return seed
+
+
+def _naive_edge(mesh: _NaiveMesh, d: dict, i: int, leaving: bool) -> tuple[int, int]:
+    """Face i's crossing edge (u, w) that leaves the positive side (leaving) or enters it."""
+    f = mesh.face_list[i]
+    s = [d[v] >= 0 for v in f]
+    k = next(k for k in range(3) if s[k] == leaving and s[(k + 1) % 3] != leaving)
+    return f[k], f[(k + 1) % 3]
+
+
+def _naive_point(vertices: np.ndarray, d: dict, u: int, w: int) -> np.ndarray:
+    """The crossing point of edge (u, w) with the plane; (3,) float64."""
+    t = min(max(d[u] / (d[u] - d[w]), 0.0), 1.0) if d[u] != d[w] else 0.5
+    return vertices[u] + t * (vertices[w] - vertices[u])
+
+
+def _naive_chain(mesh: _NaiveMesh, d: dict, submesh: set, seed: int) -> tuple[list, bool]:
+    """The chain of crossing faces through the seed, in path order, and whether it closes."""
+    chain, closed = [seed], False
+    while True:
+        u, w = _naive_edge(mesh, d, chain[-1], False)
+        following = mesh.half.get((w, u))
+        if following is None or following not in submesh:
+            break
+        if following == seed:
+            closed = True
+            break
+        chain.append(following)
+    while not closed:
+        u, w = _naive_edge(mesh, d, chain[0], True)
+        before = mesh.half.get((w, u))
+        if before is None or before not in submesh:
+            break
+        chain.insert(0, before)
+    return chain, closed
 
 
 def timed(function, runs: int) -> tuple[float, float, float, object]:
@@ -210,7 +261,8 @@ def interleaved(variants: dict, arguments: tuple, runs: int) -> dict:
             for name in names}
 
 
-def main(argv=None) -> int:
+def _arguments(argv) -> argparse.Namespace:
+    """The command line of :func:`main`."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=21, help="rounds per case (median and minimum reported)")
     parser.add_argument("--large-runs", type=int, default=5, help="rounds on the large mesh")
@@ -218,15 +270,11 @@ def main(argv=None) -> int:
     parser.add_argument("--large", type=int, default=20000, help="vertices of the large remesh (0 = skip)")
     parser.add_argument("--no-naive", action="store_true", help="skip the naive reference")
     parser.add_argument("--baseline", default=BASELINE, help="commit whose score_mesh is timed beside")
-    args = parser.parse_args(argv)
+    return parser.parse_args(argv)
 
-    print(f"machine: {machine()}")
-    print(f"load average at start: {load_average()}")
-    baseline = baseline_score_mesh(args.baseline) if args.baseline else None
-    meshes = {"bunny-small": remeshed_bunny(args.small)}
-    if args.large:
-        meshes["bunny-large"] = remeshed_bunny(args.large)
 
+def _variants(baseline) -> dict:
+    """The timed callables (vertices, faces, radius) -> tuple, by name; the baseline first if any."""
     def paper(v, f, r):
         result = score_mesh(v, f, r, ranking="paper")
         return result, result.best_sphere(TOP), result.best_circle(TOP)
@@ -240,46 +288,77 @@ def main(argv=None) -> int:
     variants = {"paper": paper, "holdable-choice": holdable(1), "holdable-top": holdable(TOP)}
     if baseline is not None:
         variants = {"baseline": lambda v, f, r: (baseline(v, f, r),), **variants}
+    return variants
+
+
+def _naive_check(vertices: np.ndarray, faces: np.ndarray, radius: float) -> tuple[float, tuple[float, float]]:
+    """Seconds of one naive_scores call, and its agreement with score_mesh (same
+    definitions): max |S difference| and the fraction of W equal to 1e-9."""
+    reference = score_mesh(vertices, faces, radius, ranking="paper", hop_distance="edges")
+    naive_s, _, _, (sphere, winding) = timed(lambda: naive_scores(vertices, faces, radius), 1)
+    agree = (float(np.abs(sphere - reference.sphere_score).max()),
+             float(np.mean(np.abs(winding - reference.winding) < 1e-9)))
+    return naive_s, agree
+
+
+def _run_case(name: str, scale: int, mesh: tuple, variants: dict, args: argparse.Namespace) -> list[dict]:
+    """Time every variant on one mesh at one scale, print its line; its result rows."""
+    vertices, faces = mesh
+    radius = np.pi / scale
+    target = TARGET_SMALL_S if name == "bunny-small" else TARGET_LARGE_S
+    runs = args.runs if name == "bunny-small" else args.large_runs
+    times = interleaved(variants, (vertices, faces, radius), runs)
+    naive_s, agree = None, None
+    if name == "bunny-small" and not args.no_naive:
+        naive_s, agree = _naive_check(vertices, faces, radius)
+    result = score_mesh(vertices, faces, radius)
     rows = []
+    for variant, (median, best, cpu) in times.items():
+        base, base_min = times.get("baseline", (None, None))[:2]
+        rows.append({
+            "mesh": name, "vertices": len(vertices), "faces": len(faces), "scale": scale, "radius": radius,
+            "variant": variant, "mean_ball_size": float(result.ball_sizes.mean()), "runs": runs,
+            "median_s": median, "min_s": best, "cpu_median_s": cpu,
+            "ratio_to_baseline": (median / base) if base else None,
+            "min_ratio_to_baseline": (best / base_min) if base_min else None, "target_s": target,
+            "meets_target": median < target, "naive_s": naive_s,
+            "speedup_vs_naive": (naive_s / median) if naive_s else None,
+            "naive_max_sphere_diff": agree[0] if agree else None,
+            "naive_winding_agree_fraction": agree[1] if agree else None,
+            "load_average": load_average(), "machine": machine(),
+        })
+    _print_case(name, len(vertices), scale, times, target, naive_s, agree)
+    return rows
+
+
+def _print_case(name, n, scale, times: dict, target: float, naive_s, agree) -> None:
+    """One line of the table: each variant's median (and ratios to the baseline), the target and the naive time."""
+    base, base_min = times.get("baseline", (None, None))[:2]
+    cells = []
+    for variant, (median, best, _) in times.items():
+        ratio = f" ({median / base:.2f}x, min {best / base_min:.2f}x)" if base and variant != "baseline" else ""
+        cells.append(f"{median * 1e3:>7.1f} ms{ratio:>20}")
+    naive_text = f"{naive_s:8.2f}" if naive_s else f"{'-':>8}"
+    print(f"{name:<12} {n:>6} {scale:>3} " + " ".join(f"{c:>30}" for c in cells)
+          + f" {target * 1e3:>5.0f}ms {naive_text}"
+          + (f"  naive: max|dS| {agree[0]:.1e}, W equal on {agree[1]:.1%}" if agree else ""))
+
+
+def main(argv=None) -> int:
+    args = _arguments(argv)
+    print(f"machine: {machine()}")
+    print(f"load average at start: {load_average()}")
+    baseline = baseline_score_mesh(args.baseline) if args.baseline else None
+    meshes = {"bunny-small": remeshed_bunny(args.small)}
+    if args.large:
+        meshes["bunny-large"] = remeshed_bunny(args.large)
+    variants = _variants(baseline)
     print(f"{'mesh':<12} {'n':>6} {'s':>3} " + " ".join(f"{name:>30}" for name in variants)
           + f" {'target':>7} {'naive s':>8}")
     cases = [("bunny-small", s) for s in SCALES_SMALL] + ([("bunny-large", SCALE_LARGE)] if args.large else [])
+    rows = []
     for name, scale in cases:
-        vertices, faces = meshes[name]
-        radius = np.pi / scale
-        target = TARGET_SMALL_S if name == "bunny-small" else TARGET_LARGE_S
-        runs = args.runs if name == "bunny-small" else args.large_runs
-        times = interleaved(variants, (vertices, faces, radius), runs)
-        naive_s, agree = None, None
-        if name == "bunny-small" and not args.no_naive:
-            reference = score_mesh(vertices, faces, radius, ranking="paper", hop_distance="edges")
-            naive_s, _, _, (sphere, winding) = timed(lambda: naive_scores(vertices, faces, radius), 1)
-            agree = (float(np.abs(sphere - reference.sphere_score).max()),
-                     float(np.mean(np.abs(winding - reference.winding) < 1e-9)))
-        result = score_mesh(vertices, faces, radius)
-        for variant, (median, best, cpu) in times.items():
-            base, base_min = times.get("baseline", (None, None))[:2]
-            rows.append({
-                "mesh": name, "vertices": len(vertices), "faces": len(faces), "scale": scale, "radius": radius,
-                "variant": variant, "mean_ball_size": float(result.ball_sizes.mean()), "runs": runs,
-                "median_s": median, "min_s": best, "cpu_median_s": cpu,
-                "ratio_to_baseline": (median / base) if base else None,
-                "min_ratio_to_baseline": (best / base_min) if base_min else None, "target_s": target,
-                "meets_target": median < target, "naive_s": naive_s,
-                "speedup_vs_naive": (naive_s / median) if naive_s else None,
-                "naive_max_sphere_diff": agree[0] if agree else None,
-                "naive_winding_agree_fraction": agree[1] if agree else None,
-                "load_average": load_average(), "machine": machine(),
-            })
-        base, base_min = times.get("baseline", (None, None))[:2]
-        cells = []
-        for variant, (median, best, _) in times.items():
-            ratio = f" ({median / base:.2f}x, min {best / base_min:.2f}x)" if base and variant != "baseline" else ""
-            cells.append(f"{median * 1e3:>7.1f} ms{ratio:>20}")
-        naive_text = f"{naive_s:8.2f}" if naive_s else f"{'-':>8}"
-        print(f"{name:<12} {len(vertices):>6} {scale:>3} " + " ".join(f"{c:>30}" for c in cells)
-              + f" {target * 1e3:>5.0f}ms {naive_text}"
-              + (f"  naive: max|dS| {agree[0]:.1e}, W equal on {agree[1]:.1%}" if agree else ""))
+        rows += _run_case(name, scale, meshes[name], variants, args)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     with open(RESULTS, "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(rows[0]))

@@ -45,16 +45,15 @@ from machine import describe
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from geocage.sim import physics  # noqa: E402
-
-from geocage.reporting import recording  # noqa: E402
-from geocage.workflow.cache import Store  # noqa: E402
-from geocage.workflow.params import load_params  # noqa: E402
 from geocage.mesh.parts import load_parts  # noqa: E402
+from geocage.reporting import recording  # noqa: E402
+from geocage.sim import physics  # noqa: E402
 from geocage.sim.hand import as_hand_builder
 from geocage.sim.shake import build_scene, verify_grasp  # noqa: E402
-from geocage.workflow.graph import build_graph
+from geocage.workflow.cache import Store  # noqa: E402
 from geocage.workflow.execute import StageContext  # noqa: E402
+from geocage.workflow.graph import build_graph
+from geocage.workflow.params import load_params  # noqa: E402
 from stages import verify as verify_stage  # noqa: E402
 
 SCALES = (1.0, 4.0, 8.0)

@@ -31,8 +31,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from geocage.workflow.cache import Store  # noqa: E402
-from geocage.workflow.params import load_params  # noqa: E402
 from geocage.workflow.graph import build_graph  # noqa: E402
+from geocage.workflow.params import load_params  # noqa: E402
 
 
 def parse_samples(text: str) -> set[int]:
@@ -59,8 +59,8 @@ def replay(job: dict) -> dict:
     from geocage.hands.library import load_hand
     from geocage.mesh.io import read_ply
     from geocage.mesh.parts import load_parts
-    from geocage.sim.shake import verify_grasp
     from geocage.mesh.surface import closest_surface_points
+    from geocage.sim.shake import verify_grasp
 
     inputs, label, cage = job["inputs"], job["label"], job["label"]["cage"]
     noisy_v, _ = read_ply(Path(inputs["mesh"]) / "mesh.ply")

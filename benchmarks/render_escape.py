@@ -24,12 +24,13 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from geocage.sim import physics  # noqa: E402
-from geocage.sim.escape import interpolate_path, object_frames  # noqa: E402
+from render_hands import add_visual_mesh, render  # noqa: E402
+
 from geocage.grasp.synthesis import load_hand_body, set_joint_angles  # noqa: E402
 from geocage.hands.library import load_hand  # noqa: E402
 from geocage.mesh.parts import load_parts  # noqa: E402
-from render_hands import add_visual_mesh, render  # noqa: E402
+from geocage.sim import physics  # noqa: E402
+from geocage.sim.escape import interpolate_path, object_frames  # noqa: E402
 
 COLOURS = [(0.35, 0.55, 0.95, 1.0), (0.55, 0.75, 0.95, 1.0), (0.95, 0.80, 0.45, 1.0), (0.95, 0.55, 0.25, 1.0)]
 NET_COLOUR = (0.25, 0.35, 0.85, 1.0)

@@ -31,11 +31,12 @@ from scipy.spatial.transform import Rotation
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from geocage.sim import physics  # noqa: E402
 from geocage.grasp.synthesis import load_hand_body, set_joint_angles, synthesize_hand_grasp  # noqa: E402
-from geocage.workflow.params import HandOptions  # noqa: E402
-from geocage.hands.library import load_hand
+from geocage.hands.library import load_hand  # noqa: E402
 from geocage.hands.spec import HAND_NAMES  # noqa: E402
+from geocage.mesh.shapes import dumbbell_parts  # noqa: E402
+from geocage.sim import physics  # noqa: E402
+from geocage.workflow.params import HandOptions  # noqa: E402
 
 FINGER_LENGTH = 0.155
 METRES_PER_UNIT = FINGER_LENGTH / np.pi  # scale 1
@@ -47,15 +48,6 @@ def sphere_parts():
     ball = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
     return [(ball.vertices, ball.faces)]
 
-
-def dumbbell_parts():
-    left = trimesh.creation.icosphere(subdivisions=3, radius=0.35)
-    right = left.copy()
-    left.apply_translation([-0.7, 0.0, 0.0])
-    right.apply_translation([0.7, 0.0, 0.0])
-    bar = trimesh.creation.cylinder(radius=0.12, height=1.4, sections=32)
-    bar.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
-    return [(mesh.vertices / 1.05, mesh.faces) for mesh in (left, right, bar)]
 
 
 # cage -> (object name, parts, grasp point, normal, major axis), object units

@@ -29,8 +29,9 @@ import pandas as pd
 from geocage.reporting import recording
 from geocage.reporting.certificates import add_certificates, agreement_table, certificate_markdown, plot_certificates
 from geocage.reporting.entities import entity_path
-from geocage.reporting.tables import (LatexUnavailable, comparison_markdown, plot_paper_comparison, plot_success_by_scale,
-                             render_latex_table, results_table, table1, table1_latex, table1_text)
+from geocage.reporting.tables import (LatexUnavailable, comparison_markdown, plot_paper_comparison,
+                                      plot_success_by_scale, render_latex_table, results_table, table1, table1_latex,
+                                      table1_text)
 
 LIBRARIES = ("pandas", "matplotlib", "scipy")
 

@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from geocage.sim.records import result_record, write_record
+
 LIBRARIES = ("ompl", "pybullet", "numpy", "scipy")
-RESULT_LABELS = ("object", "scale", "sample", "hand", "cage")
 ESCAPE_TIMELINE = "escape_step"
 FRAMES_PER_SEGMENT = 12  # recording: states drawn per segment of the escape path
 
@@ -23,10 +24,10 @@ FRAMES_PER_SEGMENT = 12  # recording: states drawn per segment of the escape pat
 def run(ctx) -> dict:
     import json
 
-    from geocage.reporting import recording, viewer
-    from geocage.sim.escape import certify_grasp, hand_drawing, interpolate_path, object_frames
     from geocage.grasp.closed import hand_from_grasp
     from geocage.mesh.parts import load_parts
+    from geocage.reporting import recording, viewer
+    from geocage.sim.escape import certify_grasp, hand_drawing, interpolate_path, object_frames
 
     grasp = json.loads((ctx.inputs["grasp"] / "grasp.json").read_text())
     parts = load_parts(ctx.inputs["parts"] / "parts.npz")
@@ -35,20 +36,17 @@ def run(ctx) -> dict:
     if hand is None:
         # a net that could not be placed (synthesize): nothing holds the object, it escapes by
         # falling, with no lift; stored as a certificate so the row counts as a failure
-        record = {**{k: ctx.label[k] for k in RESULT_LABELS}, "seed": ctx.params["seed"], "outcome": "escaped",
-                  "found_by": "no hand (the net could not be placed)", "lift": 0.0, "lift_fraction": 0.0,
-                  "checks": 0, "path": None}
-        with open(ctx.out / "certificate.json", "w") as handle:
-            json.dump(record, handle, indent=1, sort_keys=True)
+        record = result_record(ctx.label, ctx.params["seed"], {
+            "outcome": "escaped", "found_by": "no hand (the net could not be placed)", "lift": 0.0,
+            "lift_fraction": 0.0, "checks": 0, "path": None})
+        write_record(ctx.out / "certificate.json", record)
         recording.log_text(ctx.rec, f"{ctx.entity}/result", "outcome: **escaped**: no hand, the net could not "
                            "be placed outside the object")
         return {"outcome": "escaped", "lift": 0.0, "checks": 0, "search_time": 0.0, "energy_time": 0.0}
     options = {k: v for k, v in ctx.params.items() if k != "seed"}
     result = certify_grasp(parts, hand, mpu, ctx.params["seed"], **options)
     timing = {"search_time": result.pop("search_time"), "energy_time": result.pop("energy_time")}
-    record = {**{k: ctx.label[k] for k in RESULT_LABELS}, "seed": ctx.params["seed"], **result}
-    with open(ctx.out / "certificate.json", "w") as handle:
-        json.dump(record, handle, indent=1, sort_keys=True)
+    write_record(ctx.out / "certificate.json", result_record(ctx.label, ctx.params["seed"], result))
 
     rr = recording.rr
     base = ctx.entity

@@ -8,7 +8,6 @@ import numpy as np
 
 from geocage.mesh.decompose import decompose_mesh, decomposition_stats
 
-
 # --------------------------------------------------------------------------- runner
 LIBRARIES = ("coacd", "open3d")
 
@@ -16,9 +15,9 @@ LIBRARIES = ("coacd", "open3d")
 def run(ctx) -> dict:
     import time
 
-    from geocage.reporting import recording
     from geocage.mesh.io import read_ply, write_ply
     from geocage.mesh.parts import save_parts
+    from geocage.reporting import recording
 
     vertices, faces = read_ply(ctx.inputs["original"] / "mesh.ply")
     start = time.perf_counter()

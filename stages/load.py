@@ -5,13 +5,13 @@ normalise it (geocage.mesh.normalise) and write ``mesh.ply``.
 from __future__ import annotations
 
 from pathlib import Path
+
 import numpy as np
-from geocage.reporting import recording
+
 from geocage.mesh.io import load_user_mesh, topology, write_ply
-from geocage.mesh.objects import close_holes, join_components, repair_orientation
-
 from geocage.mesh.normalise import normalise
-
+from geocage.mesh.objects import close_holes, join_components, repair_orientation
+from geocage.reporting import recording
 
 LIBRARIES = ("trimesh",)
 

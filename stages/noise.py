@@ -3,11 +3,9 @@
 
 from __future__ import annotations
 
-from geocage.reporting import recording
 from geocage.mesh.io import read_ply, write_ply
-
 from geocage.mesh.noise import noisy_points
-
+from geocage.reporting import recording
 
 LIBRARIES = ("numpy",)
 

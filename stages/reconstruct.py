@@ -4,11 +4,9 @@ written as ``mesh.ply``.
 
 from __future__ import annotations
 
-from geocage.reporting import recording
 from geocage.mesh.io import read_ply_normals, write_ply
-
 from geocage.mesh.reconstruct import reconstruct_surface
-
+from geocage.reporting import recording
 
 LIBRARIES = ("open3d", "pymeshlab")
 

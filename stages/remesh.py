@@ -4,11 +4,9 @@
 
 from __future__ import annotations
 
-from geocage.reporting import recording
 from geocage.mesh.io import edge_length_stats, read_ply, topology, write_ply
-
 from geocage.mesh.remesh import RemeshError, isotropic_remesh
-
+from geocage.reporting import recording
 
 LIBRARIES = ("gpytoolbox", "pymeshlab")
 

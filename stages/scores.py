@@ -6,8 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from geocage.scores.scoring import _finite_or_none, best_centres, score_mesh
-
+from geocage.scores.scoring import best_centres, finite_or_none, score_mesh
 
 # The stage's cache key covers these besides this file (geocage/workflow/cache.py).
 LIBRARIES = ("numpy", "scipy", "potpourri3d", "numba")
@@ -17,7 +16,6 @@ def run(ctx) -> dict:
     """Score the remeshed noisy mesh at scale s (radius r = pi / s) and keep the best balls."""
     import json
 
-    from geocage.reporting import recording
     from geocage.mesh.io import read_ply
 
     vertices, faces = read_ply(ctx.inputs["mesh"] / "mesh.ply")
@@ -33,7 +31,34 @@ def run(ctx) -> dict:
         ctx.warn("no centre is eligible for S2 (all concave or bending toward the hand); "
                  "the S2 centre is the best of all vertices")
         sphere_rank = np.array([p_sphere])
-    arrays = {
+    arrays = _arrays(result, sphere_rank, circle_rank, p_sphere, p_circle)
+    with open(ctx.out / "scores.npz", "wb") as handle:
+        np.savez(handle, **{k: np.asarray(v) for k, v in arrays.items()})
+    _record(ctx, vertices, faces, result, sphere_rank, circle_rank, p_circle)
+    total = float(result.gauss_curvature.sum())
+    genus = json.loads((ctx.inputs["mesh"] / "meta.json").read_text())["summary"].get("genus")
+    return {
+        "radius": radius, "mean_edge_length": float(result.mean_edge_length),
+        "vertices": int(len(vertices)),
+        "best_sphere_vertex": p_sphere, "best_sphere_score": float(result.sphere_score[p_sphere]),
+        "best_sphere_score_pi": float(result.sphere_score[p_sphere] / np.pi),
+        "best_circle_vertex": p_circle, "best_winding": float(result.winding[p_circle]),
+        "best_winding_pi": float(result.winding[p_circle] / np.pi),
+        "best_winding_paper_pi": float(result.winding_paper.max() / np.pi),
+        "circle_closed": result.path_closed(p_circle), "circle_perimeter": result.ring_perimeter(p_circle),
+        "circle_non_separating": bool(result.closed_non_separating[p_circle]),
+        "circle_slip_margin": finite_or_none(result.slip_margin(p_circle)) if params["ranking"] == "holdable"
+        else None,
+        "total_curvature_pi": total / np.pi, "genus": genus, "concave_fraction": float(result.concave.mean()),
+        "sphere_ball_size": int(len(arrays["sphere_ball"])), "circle_path_length": int(len(arrays["circle_path"])),
+        "details": result.summary(),
+    }
+
+
+def _arrays(result, sphere_rank, circle_rank, p_sphere: int, p_circle: int) -> dict:
+    """The contents of scores.npz: per-vertex scores and flags (n,), the rankings (k,)
+    int64, and the best S^2 and S^1 centres' balls, path, axes and centres."""
+    return {
         "gauss_curvature": result.gauss_curvature, "sphere_score": result.sphere_score,
         "winding": result.winding, "winding_endpoints": result.winding_endpoints,
         "winding_swept": result.winding_swept, "winding_paper": result.winding_paper,
@@ -46,8 +71,12 @@ def run(ctx) -> dict:
         "sphere_axis": result.axis(p_sphere),
         "sphere_centre": result.centre(p_sphere),
     }
-    with open(ctx.out / "scores.npz", "wb") as handle:
-        np.savez(handle, **{k: np.asarray(v) for k, v in arrays.items()})
+
+
+def _record(ctx, vertices, faces, result, sphere_rank, circle_rank, p_circle: int) -> None:
+    """Log the mesh coloured by S, both scores per vertex, the best balls and the best S^1
+    path to the stage's recording."""
+    from geocage.reporting import recording
 
     base = ctx.entity  # the mesh once, S as colours and both scores as per-vertex values; balls as subsets
     recording.log_mesh(ctx.rec, f"{base}/sphere_score", vertices, faces,
@@ -70,21 +99,3 @@ def run(ctx) -> dict:
         path = np.vstack([path, path[:1]])
     ctx.rec.log(f"{base}/best_S1/path", recording.rr.LineStrips3D([path.astype(np.float32)],
                                                                colors=[(40, 90, 230)], radii=0.006))
-    total = float(result.gauss_curvature.sum())
-    genus = json.loads((ctx.inputs["mesh"] / "meta.json").read_text())["summary"].get("genus")
-    return {
-        "radius": radius, "mean_edge_length": float(result.mean_edge_length),
-        "vertices": int(len(vertices)),
-        "best_sphere_vertex": p_sphere, "best_sphere_score": float(result.sphere_score[p_sphere]),
-        "best_sphere_score_pi": float(result.sphere_score[p_sphere] / np.pi),
-        "best_circle_vertex": p_circle, "best_winding": float(result.winding[p_circle]),
-        "best_winding_pi": float(result.winding[p_circle] / np.pi),
-        "best_winding_paper_pi": float(result.winding_paper.max() / np.pi),
-        "circle_closed": result.path_closed(p_circle), "circle_perimeter": result.ring_perimeter(p_circle),
-        "circle_non_separating": bool(result.closed_non_separating[p_circle]),
-        "circle_slip_margin": _finite_or_none(result.slip_margin(p_circle)) if params["ranking"] == "holdable"
-        else None,
-        "total_curvature_pi": total / np.pi, "genus": genus, "concave_fraction": float(result.concave.mean()),
-        "sphere_ball_size": int(len(arrays["sphere_ball"])), "circle_path_length": int(len(arrays["circle_path"])),
-        "details": result.summary(),
-    }

@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from geocage.sim.shake import RECORD_EVERY, rotation_schedule, verify_grasp  # noqa: F401  (re-exported for callers)
+from geocage.sim.records import result_record, write_record
+from geocage.sim.shake import RECORD_EVERY, verify_grasp
 
-# --------------------------------------------------------------------------- runner
 LIBRARIES = ("pybullet", "numpy", "scipy")
-RESULT_LABELS = ("object", "scale", "sample", "hand", "cage")
 
 
 def hand_of(grasp: dict, params: dict):
@@ -27,8 +26,8 @@ def hand_of(grasp: dict, params: dict):
 def run(ctx) -> dict:
     import json
 
-    from geocage.reporting import recording, viewer
     from geocage.mesh.parts import load_parts
+    from geocage.reporting import recording, viewer
 
     grasp = json.loads((ctx.inputs["grasp"] / "grasp.json").read_text())
     parts = load_parts(ctx.inputs["parts"] / "parts.npz")
@@ -38,9 +37,8 @@ def run(ctx) -> dict:
                           record=True, **options)
     timeline = result.pop("timeline")
     simulation_time = result.pop("wall_time", None)  # in meta.json only: result.json stays deterministic
-    record = {**{k: ctx.label[k] for k in RESULT_LABELS}, "seed": ctx.params["seed"], **result}
-    with open(ctx.out / "result.json", "w") as handle:
-        json.dump(record, handle, indent=1, sort_keys=True)
+    record = result_record(ctx.label, ctx.params["seed"], result)
+    write_record(ctx.out / "result.json", record)
 
     rr = recording.rr
     base = ctx.entity

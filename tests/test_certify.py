@@ -8,12 +8,12 @@ import numpy as np
 import pybullet as p
 import pytest
 import trimesh
+from test_hands import dumbbell
 
-from geocage.sim import physics
-from geocage.sim.escape import certify_grasp, rotation_angle
 from geocage.grasp.closed import articulated_hand_builder
 from geocage.grasp.synthesis import synthesize_hand_grasp
-from test_hands import dumbbell
+from geocage.sim import physics
+from geocage.sim.escape import certify_grasp, rotation_angle
 
 MPU = 0.05  # metres per object unit
 BUDGET = 10.0  # s: only a cap; the searches end after certify_grasp's default 10,000 state checks

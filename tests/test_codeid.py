@@ -81,6 +81,30 @@ def test_a_code_edit_changes_exactly_the_keys_of_the_stages_that_import_it(tree,
     assert keys(monkeypatch) == before
 
 
+def test_status_names_the_module_whose_code_changed(tmp_path, monkeypatch, capsys):
+    """A code edit of a module deep in a stage's closure (not the stage's own file) is
+    what ``status`` gives as the reason, and only the stages that import it rerun."""
+    from conftest import run_pipeline, write_params
+
+    import pipeline
+
+    params = write_params(tmp_path, ["cup"])
+    store = tmp_path / "derived"
+    assert run_pipeline(params, store, "--until", "noise") == 0
+    copy = tmp_path / "tree"
+    for package in ("geocage", "stages"):
+        shutil.copytree(ROOT / package, copy / package, ignore=shutil.ignore_patterns("__pycache__"))
+    (copy / "geocage" / "mesh" / "io.py").write_text((copy / "geocage" / "mesh" / "io.py").read_text()
+                                                     + "\n_CODE_EDIT_PROBE = 1\n")
+    monkeypatch.setattr(cache, "PROJECT_ROOT", copy)
+    keys(monkeypatch)  # empties the code-identity caches
+    capsys.readouterr()
+    assert pipeline.main(["status", "--params", str(params), "--store", str(store), "--until", "noise"]) == 0
+    out = capsys.readouterr().out
+    assert "load: 1 to compute, 0 cached" in out and "noise: 1 to compute, 0 cached" in out
+    assert "because code geocage/mesh/io.py changed" in out
+
+
 def test_a_stage_module_edit_changes_only_its_own_key(tree, monkeypatch):
     before = keys(monkeypatch)
     path = tree / "stages" / "remesh.py"
@@ -127,3 +151,23 @@ def test_no_import_cycle_among_the_project_modules():
 def test_find_cycle_finds_one():
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b"}, "b": set()}) is None
+
+
+# Bottom to top: a module may import from its own layer and those below, never from above.
+LAYERS = ("geocage", "geocage.digest", "geocage.sysdeps", "geocage.mesh", "geocage.scores", "geocage.hands",
+          "geocage.sim", "geocage.grasp", "geocage.reporting", "geocage.workflow", "stages")
+
+
+def _layer(module: str) -> int:
+    return max(i for i, prefix in enumerate(LAYERS) if module == prefix or module.startswith(prefix + "."))
+
+
+def test_no_module_imports_one_above_it():
+    upward = [f"{a} -> {b}" for a, imported in sorted(import_graph(ROOT).items()) for b in sorted(imported)
+              if _layer(b) > _layer(a)]
+    assert upward == []
+
+
+def test_no_stage_imports_another_stage():
+    graph = import_graph(ROOT)
+    assert [f"stages.{s} -> {b}" for s in STAGES for b in sorted(graph[f"stages.{s}"]) if b.startswith("stages")] == []

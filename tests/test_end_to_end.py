@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import run_pipeline, stage_counts, write_params
 from scipy.stats import binomtest
 
-from conftest import run_pipeline, stage_counts, write_params
 from geocage.reporting.recording import recording_entities
 from geocage.reporting.tables import render_latex_table
 

@@ -19,13 +19,14 @@ import trimesh
 import yaml
 from scipy.spatial.transform import Rotation
 
-from geocage.sim import physics
 from geocage.grasp.closed import articulated_hand_builder
 from geocage.grasp.synthesis import SQUEEZE_RAD, link_distances, load_hand_body, set_joint_angles, synthesize_hand_grasp
 from geocage.hands.library import load_hand
 from geocage.hands.model import hand_urdf
 from geocage.hands.spec import HAND_NAMES, HANDS_DIR, HandSpecError, apply_couplings, movable_joints
-from stages.verify import verify_grasp
+from geocage.mesh.shapes import dumbbell_parts
+from geocage.sim import physics
+from geocage.sim.shake import verify_grasp
 
 FINGER_LENGTH = 0.155
 METRES_PER_UNIT = 1.0 * FINGER_LENGTH / np.pi  # scale 1
@@ -50,15 +51,8 @@ def unit_box():
 
 
 def dumbbell():
-    """The project's dumbbells as three convex parts (balls at x = +-0.7, radius 0.35,
-    bar radius 0.12), scaled to bounding radius 1."""
-    left = trimesh.creation.icosphere(subdivisions=3, radius=0.35)
-    right = left.copy()
-    left.apply_translation([-0.7, 0.0, 0.0])
-    right.apply_translation([0.7, 0.0, 0.0])
-    bar = trimesh.creation.cylinder(radius=0.12, height=1.4, sections=24)
-    bar.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
-    return [(mesh.vertices / 1.05, mesh.faces) for mesh in (left, right, bar)]
+    """The project's dumbbells as three convex parts, scaled to bounding radius 1."""
+    return dumbbell_parts()
 
 
 # (hand, cage, object, point, normal, axis): the grasp centre on top of the object

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import run_pipeline, write_params
+
 from geocage.mesh.io import edge_length_stats, read_ply, topology
 
 OBJECTS = ["dumbbells", "pony", "cup", "bunny"]

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from conftest import ROOT, run_pipeline, stage_counts, write_params
+
 from geocage.workflow.cache import Store
 
 SMALL = {"hands": {"S2": ["net"], "S1": ["net"]}, "verify": {"motions": 2},

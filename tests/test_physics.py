@@ -10,13 +10,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
-
 from conftest import assert_timelines_equal
-from geocage.sim import physics
-from geocage.mesh.decompose import decompose_mesh, decomposition_stats
+
 from geocage.grasp.net import hand_base_pose, net_of_points
+from geocage.mesh.decompose import decompose_mesh, decomposition_stats
 from geocage.mesh.surface import SurfaceQuery, closest_point_on_triangles
-from stages.verify import rotation_schedule, verify_grasp  # the stage re-exports geocage.sim.shake's
+from geocage.sim import physics
+from geocage.sim.shake import rotation_schedule, verify_grasp
 
 # Scale 1 with the Schunk finger length: bounding radius F_l / pi ~ 4.9 cm.
 METRES_PER_UNIT = 0.155 / np.pi

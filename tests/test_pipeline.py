@@ -8,14 +8,13 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import ROOT, run_pipeline, stage_counts, write_params
-from geocage.workflow.cache import Store
+
 from geocage.reporting.recording import recording_entities
+from geocage.workflow.cache import Store
 
 
 def test_rerun_computes_nothing_and_param_change_recomputes_only_downstream(tmp_path, capsys):
@@ -237,7 +236,6 @@ def test_a_merged_recording_of_the_same_tasks_is_reused_not_merged_again(tmp_pat
     import os
 
     from geocage.reporting import recording, viewer
-
     from geocage.workflow import publish
     from geocage.workflow.cache import Store, Task
 

@@ -7,8 +7,8 @@ import json
 import os
 
 import pytest
-
 from conftest import run_pipeline, stage_counts, write_params
+
 from geocage.workflow import cache
 
 NET_ONLY = {"hands": {"S2": ["net"], "S1": []}}

@@ -1,4 +1,4 @@
-"""geocage.scores.ranking through stages.scores.score_mesh: the holdable ranking against the paper's.
+"""geocage.scores.ranking through geocage.scores.scoring.score_mesh: the holdable ranking against the paper's.
 
 Synthetic meshes with known answers: a thin appendage and a tiny handle (rings that must
 not count as closed), a torus (handle rings that must), a dumbbell against a cone (slip
@@ -16,7 +16,7 @@ import trimesh
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
-from geocage.scores import ranking
+from geocage.scores import ranking, slip
 from geocage.scores.geodesic import mesh_graph
 from geocage.scores.scoring import TWO_PI, score_mesh
 
@@ -193,8 +193,8 @@ def test_an_oblique_ring_round_a_cylinder_slides_off_within_the_cone():
     """The pony's leg-root rings: a ring whose plane is tilted 20 degrees from a cylinder's axis
     cannot slide off along its own axis A (the cylinder's oblique shadow leaves its polygon), but
     it slides off along the cylinder, which is 20 degrees from A: within the default cone."""
-    from geocage.scores.winding import face_twins, plane_frames, winding_paths
     from geocage.scores.scoring import face_components
+    from geocage.scores.winding import face_twins, plane_frames, winding_paths
 
     vertices, faces = capsule()
     n = len(vertices)
@@ -221,7 +221,7 @@ def test_an_oblique_ring_round_a_cylinder_slides_off_within_the_cone():
 
 def test_slide_directions():
     slants = ranking.slide_slants(60.0)
-    assert slants.shape == (1 + 6 * ranking.SLIP_AZIMUTHS, 2) and not slants[0].any()
+    assert slants.shape == (1 + 6 * slip.SLIP_AZIMUTHS, 2) and not slants[0].any()
     tilts = np.degrees(np.arctan(np.linalg.norm(slants[1:], axis=1)))
     assert np.allclose(np.unique(np.round(tilts, 6)), [10, 20, 30, 40, 50, 60])
     assert ranking.slide_slants(0.0).shape == (1, 2)

@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
-
 from conftest import ROOT, run_pipeline, stage_counts, write_params
-from geocage.workflow import cache
+
 from geocage.mesh.io import read_ply
+from geocage.workflow import cache
 
 # in the order a serial run starts them
 ALL_STAGES = ["load", "decompose", "noise", "reconstruct", "remesh", "scores", "synthesize", "verify", "certify",

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import pytest
-
 from conftest import ROOT
+
 from geocage.workflow import scheduling
 from geocage.workflow.cache import Store
-from geocage.workflow.params import load_params
 from geocage.workflow.graph import build_graph
+from geocage.workflow.params import load_params
 from geocage.workflow.run import run_graph
 
 
@@ -100,9 +100,9 @@ def test_until_runs_a_stage_and_exactly_what_it_needs(until, stages):
 
 
 def test_until_scores_dry_run_lists_no_decompose(tmp_path, capsys):
-    import pipeline
-
     from conftest import write_params
+
+    import pipeline
 
     params = write_params(tmp_path, ["cup"], samples=2)
     assert pipeline.main(["--params", str(params), "--store", str(tmp_path / "derived"), "--until", "scores",
@@ -112,9 +112,9 @@ def test_until_scores_dry_run_lists_no_decompose(tmp_path, capsys):
 
 
 def test_only_names_each_missing_input_in_the_run_and_the_dry_run(tmp_path, capsys):
-    import pipeline
-
     from conftest import write_params
+
+    import pipeline
 
     params = write_params(tmp_path, ["cup"])
     common = ["--params", str(params), "--store", str(tmp_path / "derived"), "--only", "scores", "--no-progress"]

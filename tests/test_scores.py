@@ -7,6 +7,7 @@ Python reference for the balls, moments and winding paths.
 from __future__ import annotations
 
 import functools
+from typing import NamedTuple
 
 import networkx as nx
 import numpy as np
@@ -342,6 +343,30 @@ def _height(x, z, a):
     return (x[0] - z[0]) * a[0] + (x[1] - z[1]) * a[1] + (x[2] - z[2]) * a[2]
 
 
+class _RefBall(NamedTuple):
+    """One ball as the reference sees it.
+
+    Attributes
+    ----------
+    vertices : (n, 3) float64
+    faces : list of (int, int, int), all the mesh's faces.
+    d : dict, ball vertex -> height over the plane (float).
+    positive : dict, ball vertex -> d >= 0.
+    submesh : set of int, faces with all three vertices in the ball.
+    half : dict, (u, w) -> the face holding half-edge u -> w.
+    centre, axis : (3,) float64, Z and A.
+    """
+
+    vertices: np.ndarray
+    faces: list
+    d: dict
+    positive: dict
+    submesh: set
+    half: dict
+    centre: np.ndarray
+    axis: np.ndarray
+
+
 def reference_winding(vertices, faces, ball, centre, axis, p):
     """The module doc's P_r(p) and W_r(p), one centre at a time in plain Python.
 
@@ -356,8 +381,32 @@ def reference_winding(vertices, faces, ball, centre, axis, p):
     if not crossing:
         return None
     half = {(f[k], f[(k + 1) % 3]): i for i, f in enumerate(faces) for k in range(3)}
+    b = _RefBall(vertices, faces, d, positive, submesh, half, centre, axis)
+    seed = _reference_seed(b, inside, crossing, p)
+    chain, closed = _reference_chain(b, seed)
+    sweep = 0.0
+    for i in chain:
+        exit_k, entry_k = _ref_slots(b, i)
+        sweep += _ref_signed_angle(b, _ref_crossing_point(b, *_ref_edge(b, i, exit_k)),
+                                   _ref_crossing_point(b, *_ref_edge(b, i, entry_k)))
+    if closed:
+        endpoints = TWO_PI
+    else:
+        first = _ref_crossing_point(b, *_ref_edge(b, chain[0], _ref_slots(b, chain[0])[0])) - centre
+        last = _ref_crossing_point(b, *_ref_edge(b, chain[-1], _ref_slots(b, chain[-1])[1])) - centre
+        first, last = first - (first @ axis) * axis, last - (last @ axis) * axis
+        endpoints = TWO_PI - np.arctan2(np.linalg.norm(np.cross(first, last)), first @ last)
+    path = ([_ref_nearer(b, *_ref_edge(b, chain[0], _ref_slots(b, chain[0])[0]))]
+            + [_ref_nearer(b, *_ref_edge(b, i, _ref_slots(b, i)[1])) for i in chain])
+    path = [v for k, v in enumerate(path) if k == 0 or v != path[k - 1]]
+    return endpoints, min(abs(sweep), TWO_PI), closed, path
+
+
+def _reference_seed(b: _RefBall, inside: set, crossing: set, p: int) -> int:
+    """The seed face: descend |d| from p to a vertex with a crossing face, else the
+    crossing face whose centroid is nearest to x_p."""
     around, neighbours = {}, {}
-    for i, f in enumerate(faces):
+    for i, f in enumerate(b.faces):
         for k in range(3):
             around.setdefault(f[k], []).append(i)
             neighbours.setdefault(f[k], set()).update({f[(k + 1) % 3], f[(k + 2) % 3]})
@@ -367,65 +416,66 @@ def reference_winding(vertices, faces, ball, centre, axis, p):
         if here:
             seed = min(here)
             break
-        options = [(abs(d[u]), u) for u in neighbours.get(q, ()) if u in inside]
-        if options and min(options)[0] < abs(d[q]):
+        options = [(abs(b.d[u]), u) for u in neighbours.get(q, ()) if u in inside]
+        if options and min(options)[0] < abs(b.d[q]):
             q = min(options)[1]
             continue
-        gaps = [(np.linalg.norm(vertices[list(faces[i])].mean(axis=0) - vertices[p]), i) for i in sorted(crossing)]
+        gaps = [(np.linalg.norm(b.vertices[list(b.faces[i])].mean(axis=0) - b.vertices[p]), i)
+                for i in sorted(crossing)]
         seed = min(gaps)[1]
+    return seed
 
-    def slots(i):
-        sides = [positive[v] for v in faces[i]]
-        exit_k = next(k for k in range(3) if sides[k] and not sides[(k + 1) % 3])
-        entry_k = next(k for k in range(3) if not sides[k] and sides[(k + 1) % 3])
-        return exit_k, entry_k
 
-    def edge(i, k):
-        return faces[i][k], faces[i][(k + 1) % 3]
-
+def _reference_chain(b: _RefBall, seed: int) -> tuple[list, bool]:
+    """The chain of crossing faces through the seed, in path order, and whether it closes."""
     chain, closed = [seed], False
     while True:  # forward across entry edges
-        u, w = edge(chain[-1], slots(chain[-1])[1])
-        following = half.get((w, u))
-        if following is None or following not in submesh:
+        u, w = _ref_edge(b, chain[-1], _ref_slots(b, chain[-1])[1])
+        following = b.half.get((w, u))
+        if following is None or following not in b.submesh:
             break
         if following == seed:
             closed = True
             break
         chain.append(following)
     while not closed:  # backward across exit edges
-        u, w = edge(chain[0], slots(chain[0])[0])
-        before = half.get((w, u))
-        if before is None or before not in submesh:
+        u, w = _ref_edge(b, chain[0], _ref_slots(b, chain[0])[0])
+        before = b.half.get((w, u))
+        if before is None or before not in b.submesh:
             break
         chain.insert(0, before)
+    return chain, closed
 
-    def crossing_point(u, w):
-        gap = d[u] - d[w]
-        t = min(max(d[u] / gap, 0.0), 1.0) if gap != 0 else 0.5
-        return vertices[u] + t * (vertices[w] - vertices[u])
 
-    def nearer(u, w):
-        return min((abs(d[u]), u), (abs(d[w]), w))[1]
+def _ref_slots(b: _RefBall, i: int) -> tuple[int, int]:
+    """Face i's exit (+ to -) and entry (- to +) edge slots."""
+    sides = [b.positive[v] for v in b.faces[i]]
+    exit_k = next(k for k in range(3) if sides[k] and not sides[(k + 1) % 3])
+    entry_k = next(k for k in range(3) if not sides[k] and sides[(k + 1) % 3])
+    return exit_k, entry_k
 
-    def signed_angle(a, b):
-        u, v = a - centre, b - centre
-        return np.arctan2(np.cross(u, v) @ axis, u @ v)
 
-    sweep = 0.0
-    for i in chain:
-        exit_k, entry_k = slots(i)
-        sweep += signed_angle(crossing_point(*edge(i, exit_k)), crossing_point(*edge(i, entry_k)))
-    if closed:
-        endpoints = TWO_PI
-    else:
-        a = crossing_point(*edge(chain[0], slots(chain[0])[0])) - centre
-        b = crossing_point(*edge(chain[-1], slots(chain[-1])[1])) - centre
-        a, b = a - (a @ axis) * axis, b - (b @ axis) * axis
-        endpoints = TWO_PI - np.arctan2(np.linalg.norm(np.cross(a, b)), a @ b)
-    path = [nearer(*edge(chain[0], slots(chain[0])[0]))] + [nearer(*edge(i, slots(i)[1])) for i in chain]
-    path = [v for k, v in enumerate(path) if k == 0 or v != path[k - 1]]
-    return endpoints, min(abs(sweep), TWO_PI), closed, path
+def _ref_edge(b: _RefBall, i: int, k: int) -> tuple[int, int]:
+    """Edge k of face i, (u, w)."""
+    return b.faces[i][k], b.faces[i][(k + 1) % 3]
+
+
+def _ref_crossing_point(b: _RefBall, u: int, w: int) -> np.ndarray:
+    """Where edge (u, w) meets the plane; (3,) float64."""
+    gap = b.d[u] - b.d[w]
+    t = min(max(b.d[u] / gap, 0.0), 1.0) if gap != 0 else 0.5
+    return b.vertices[u] + t * (b.vertices[w] - b.vertices[u])
+
+
+def _ref_nearer(b: _RefBall, u: int, w: int) -> int:
+    """The end of (u, w) nearer to the plane, lower index on a tie."""
+    return min((abs(b.d[u]), u), (abs(b.d[w]), w))[1]
+
+
+def _ref_signed_angle(b: _RefBall, x: np.ndarray, y: np.ndarray) -> float:
+    """Signed angle at Z from point x to point y about A."""
+    u, v = x - b.centre, y - b.centre
+    return np.arctan2(np.cross(u, v) @ b.axis, u @ v)
 
 
 def same_loop(a, b) -> bool:

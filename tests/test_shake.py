@@ -13,12 +13,12 @@ import numpy as np
 import pybullet as p
 import pytest
 import trimesh
-
 from conftest import assert_timelines_equal
-from geocage.sim import physics
+
 from geocage.grasp.synthesis import load_hand_body
 from geocage.hands.library import load_hand
 from geocage.hands.spec import movable_joints
+from geocage.sim import physics
 from geocage.sim.hand import hand_reach
 from geocage.sim.shake import verify_grasp
 

@@ -9,13 +9,13 @@ import numpy as np
 import pybullet as p
 import pytest
 import yaml
+from test_hands import FINGER_LENGTH, METRES_PER_UNIT, PENETRATION_TOLERANCE, dumbbell
 
-from geocage.sim import physics
 from geocage.grasp.closing import set_closing
 from geocage.grasp.synthesis import link_distances, load_hand_body, set_joint_angles, synthesize_hand_grasp
 from geocage.hands.library import load_hand
 from geocage.hands.spec import HANDS_DIR, HandSpecError
-from test_hands import FINGER_LENGTH, METRES_PER_UNIT, PENETRATION_TOLERANCE, dumbbell
+from geocage.sim import physics
 
 GRIPPERS = ("pr2_gripper", "panda_hand", "xarm_gripper")
 # (moving URDF joints, of which closing, followers, kinds)
@@ -167,10 +167,10 @@ def test_a_net_that_could_not_be_placed_counts_as_a_failed_grasp(tmp_path):
     verify then has no hand (the object falls) and certify lets it escape with no lift."""
     import json
 
-    from geocage.reporting import recording
-    from geocage.workflow.params import CertifyParams, VerifyParams
     from geocage.mesh.parts import save_parts
+    from geocage.reporting import recording
     from geocage.workflow.execute import StageContext
+    from geocage.workflow.params import CertifyParams, VerifyParams
     from stages import certify, verify
 
     (tmp_path / "grasp").mkdir()
@@ -202,8 +202,8 @@ def test_the_pipeline_checks_its_hands_before_any_work(tmp_path, monkeypatch):
     import shutil
 
     from geocage.hands import library as hands
-    from geocage.workflow.params import load_params
     from geocage.workflow.graph import build_graph
+    from geocage.workflow.params import load_params
 
     for name in ("panda_hand", "two_finger", "hexapus", "schunk_sdh", "anthropomorphic"):
         shutil.copy(HANDS_DIR / f"{name}.yaml", tmp_path)

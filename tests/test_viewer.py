@@ -6,14 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pybullet as p
 import pytest
+from conftest import run_pipeline, write_params
 from scipy.spatial.transform import Rotation
 
-from conftest import run_pipeline, write_params
-from geocage.sim import physics
 from geocage.grasp.synthesis import load_hand_body
 from geocage.hands.library import load_hand
 from geocage.hands.spec import movable_joints
 from geocage.reporting.recording import recording_entities
+from geocage.sim import physics
 from geocage.sim.hand import HandSampler
 
 HANDS = ["hexapus", "two_finger", "schunk_sdh", "anthropomorphic"]

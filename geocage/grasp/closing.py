@@ -45,8 +45,8 @@ from __future__ import annotations
 import numpy as np
 import pybullet as p
 
-from geocage.sim import tracing
 from geocage.hands.spec import HandSpec, apply_couplings, chain_reach
+from geocage.sim import tracing
 
 APPROACHES = ("palm", "any_link")
 AUTOCLOSES = ("wrap", "staged")

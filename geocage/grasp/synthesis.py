@@ -35,6 +35,21 @@ Frames and units: the world frame is the object frame scaled by ``metres_per_uni
 hand sizes scale with ``finger_length`` (metres). Distances are PyBullet's
 ``getClosestPoints`` between the hand's links and the object's convex parts, built
 exactly as the verifier builds them (hulls inset by PyBullet's margin).
+
+The grasp record
+----------------
+What :func:`synthesize_hand_grasp` returns (JSON-serialisable; a grasp artefact's
+``grasp.json``): ``hand``, ``cage``, ``finger_length``, ``metres_per_unit``,
+``base_position`` (3,) and ``base_orientation`` (4, xyzw): the palm frame in the world
+(metres); ``joint_names`` and ``joint_angles`` (rad): every revolute URDF joint, coupling
+followers included; ``dof``; ``preshape`` ({joint: rad}); ``opened`` ({joint: rad}
+opened beyond the preshape during the approach); ``fingers``: {finger: {``touching``,
+``at_limit``, ``min_distance`` (m), with finger_collisions also ``against_finger``}};
+``all_fingers_closed``; ``min_distance`` (m, hand to object, negative = penetration);
+``palm_distance`` (m, after the approach); ``approach_reached``; ``approach_blocked``
+(not reached); ``approach_attempts``; ``roll`` (rad); ``approach_travel`` (m);
+``close_iterations``; ``approach_line`` ({``centre``, ``direction``}, object units);
+``parameters``.
 """
 
 from __future__ import annotations
@@ -42,18 +57,18 @@ from __future__ import annotations
 import os
 import tempfile
 from dataclasses import dataclass
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 import pybullet as p
 from scipy.spatial.transform import Rotation
 
-from geocage.sim import physics
-from geocage.grasp.closing import (APPROACHES, AUTOCLOSES, approach, autoclose, finger_gaps, link_distances,
-                             move_base, set_joint_angles)
+from geocage.grasp.closing import (APPROACHES, AUTOCLOSES, approach, autoclose, finger_gaps, link_distances, move_base,
+                                   set_joint_angles)
 from geocage.hands.library import load_hand
 from geocage.hands.model import hand_urdf
 from geocage.hands.spec import HandSpec
+from geocage.sim import physics
 
 PLACEMENTS = ("ball", "point")
 ROLL_ANGLES_DEG = (0.0, 30.0, -30.0, 60.0, -60.0, 90.0)
@@ -204,10 +219,8 @@ def synthesize_hand_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand_n
         The object's convex parts, object units (bounding radius 1).
     hand_name : str
         A hand file's name (geocage.hands.spec.available_hands()).
-    point : (3,) float
-        Grasp centre p on the surface, object units.
-    normal : (3,) float
-        Outward surface normal at p.
+    point, normal : (3,) float
+        Grasp centre p on the surface (object units) and the outward surface normal at p.
     axis : (3,) float or None
         Major axis A_r(p) of the ball. Needed for S1; for S2 it only fixes the roll.
     cage : "S2" | "S1"
@@ -215,26 +228,21 @@ def synthesize_hand_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand_n
     metres_per_unit : float
         metres = object units x metres_per_unit (s F_l / pi at scale s).
     line_centre : (3,) float, optional
-        The point the approach line passes through (``placement="ball"``), object units:
-        Z_r(p) for S2, the ring's centre for S1 (Z_r(p) for an open path). Without it the
-        line passes through p.
+        The point the approach line passes through (``placement="ball"``), object units: Z_r(p)
+        for S2, the ring's centre for S1 (Z_r(p) for an open path). Without it: through p.
     finger_length : float
         F_l, metres; the hand's size.
-    approach_distance : float
-        Object units: extra gap to the object at the start.
-    palm_clearance : float
-        Object units: the approach stops when the palm (``approach_mode="palm"``) or any
-        link (``"any_link"``) is this close to the object.
+    approach_distance, palm_clearance : float
+        Object units: extra gap to the object at the start; the approach stops when the palm
+        (``approach_mode="palm"``) or any link (``"any_link"``) is palm_clearance from the object.
     approach_tolerance : float
         Stop the approach within this fraction of palm_clearance above it.
-    max_approach_iterations : int
-        Approach steps at most per attempt (moves and finger openings).
+    max_approach_iterations, max_close_iterations : int
+        Approach steps at most per attempt (moves and finger openings); autoclose steps at most.
     close_threshold : float
         Fraction of F_l: a segment touches when this close to the object.
     joint_step : float
         Largest joint increment of approach opening and autoclose, rad.
-    max_close_iterations : int
-        Autoclose steps at most.
     finger_collisions : bool
         Fingers also stop against each other, and collide in the caging test.
     inset_margin : bool
@@ -250,86 +258,109 @@ def synthesize_hand_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand_n
     Returns
     -------
     dict (JSON-serialisable)
-        ``hand``, ``cage``, ``finger_length``, ``metres_per_unit``, ``base_position`` (3,)
-        and ``base_orientation`` (4, xyzw): the palm frame in the world (metres);
-        ``joint_names`` and ``joint_angles`` (rad): every revolute URDF joint, coupling
-        followers included; ``dof``; ``preshape`` ({joint: rad}); ``opened`` ({joint: rad}
-        opened beyond the preshape during the approach); ``fingers``: {finger:
-        {``touching``, ``at_limit``, ``min_distance`` (m), with finger_collisions also
-        ``against_finger``}}; ``all_fingers_closed``; ``min_distance`` (m, hand to object,
-        negative = penetration); ``palm_distance`` (m, after the approach);
-        ``approach_reached``; ``approach_blocked`` (not reached); ``approach_attempts``;
-        ``roll`` (rad); ``approach_travel`` (m); ``close_iterations``; ``approach_line``
-        ({``centre``, ``direction``}, object units); ``parameters``.
+        The grasp record; the module doc ("The grasp record") lists its keys.
     """
     spec = load_hand(hand_name) if spec is None else spec
     max_opening = _check_options(cage, spec, metres_per_unit, finger_length, approach_distance, palm_clearance,
                                  close_threshold, joint_step, approach_mode, autoclose_mode, max_opening_deg, axis)
+    line = _approach_line(cage, point, normal, axis, line_centre, placement)
+    # what the record keeps, and the settings _close_on_object reads (the hand's own approach wins)
+    parameters = {"approach_distance": approach_distance, "palm_clearance": palm_clearance,
+                  "approach_tolerance": approach_tolerance, "close_threshold": close_threshold,
+                  "joint_step": joint_step, "inset_margin": inset_margin, "finger_collisions": finger_collisions,
+                  "placement": placement, "approach": spec.approach or approach_mode, "autoclose": autoclose_mode,
+                  "max_opening_deg": max_opening_deg}
+    closed = _close_on_object(parts, spec, cage, line, metres_per_unit, finger_length, parameters,
+                              max_opening, max_approach_iterations, max_close_iterations)
+    return _grasp_record(spec, cage, finger_length, metres_per_unit, line, closed, parameters)
+
+
+def _approach_line(cage: str, point, normal, axis, line_centre, placement: str) -> Placement:
+    """:func:`place_on_ball` after checking that point, normal and (if given) axis and
+    line_centre are finite (3,) vectors (object units)."""
     point, normal = _check_vector(point, "point"), _check_vector(normal, "normal")
     axis = None if axis is None else _check_vector(axis, "axis")
     if line_centre is not None:
         line_centre = _check_vector(line_centre, "line_centre")
-    line = place_on_ball(cage, point, normal, axis, line_centre, placement)
-    approach_mode = spec.approach or approach_mode
-    clearance = palm_clearance * metres_per_unit
-    threshold = close_threshold * finger_length
+    return place_on_ball(cage, point, normal, axis, line_centre, placement)
+
+
+class _ClosedHand(NamedTuple):
+    """The hand :func:`_close_on_object` closed: the kept approach (:func:`approach_rolled`)
+    and autoclose's outcome."""
+
+    preshape: dict  # {revolute joint: rad}, the cage's preshape
+    moved: dict  # geocage.grasp.closing.approach's result for the kept attempt
+    angles: dict  # {revolute joint: rad}, closed
+    orientation: np.ndarray  # (4,) xyzw, the palm's
+    roll: float  # degrees about the approach line
+    attempts: int  # approach attempts made
+    iterations: int  # autoclose steps
+    fingers: dict  # {finger: status}, see _finger_status
+    min_distance: float  # m, hand to object (negative: penetration)
+
+
+def _close_on_object(parts: Sequence[tuple[np.ndarray, np.ndarray]], spec: HandSpec, cage: str, line: Placement,
+                     metres_per_unit: float, finger_length: float, parameters: dict, max_opening: float,
+                     max_approach_iterations: int, max_close_iterations: int) -> _ClosedHand:
+    """In a private PyBullet world: the object from its convex parts (object units), the hand
+    fixed in its preshape, the rolled approach along ``line``, autoclose, and what touches.
+
+    parameters : the grasp record's ``parameters`` (the options of synthesize_hand_grasp of
+    those names, ``approach`` the mode in force); max_opening : rad (inf: no cap);
+    finger_length : F_l, metres."""
+    clearance = parameters["palm_clearance"] * metres_per_unit
+    threshold = parameters["close_threshold"] * finger_length
     preshape = dict(spec.preshapes[cage])
+    joint_step, finger_collisions = parameters["joint_step"], parameters["finger_collisions"]
 
     with physics.simulation(gravity=0.0) as client:
-        obj = physics.create_convex_body(client, parts, metres_per_unit=metres_per_unit,
-                                         density=1000.0, friction=1.0, inset_margin=inset_margin)
+        obj = physics.create_convex_body(client, parts, metres_per_unit=metres_per_unit, density=1000.0,
+                                         friction=1.0, inset_margin=parameters["inset_margin"])
         hand, indices = load_hand_body(client, spec, finger_length, position=np.zeros(3),
                                        orientation=np.array([0.0, 0.0, 0.0, 1.0]), fixed_base=True)
         set_joint_angles(client, hand, indices, preshape)
         reach_z = hand_extent_along_z(client, hand)
         extent = max(float(np.linalg.norm(np.asarray(v, dtype=np.float64) - line.centre, axis=1).max())
                      for v, _ in parts) * metres_per_unit
-        start = extent + reach_z + approach_distance * metres_per_unit
+        start = extent + reach_z + parameters["approach_distance"] * metres_per_unit
         moved, angles, orientation, roll, attempts = approach_rolled(
             client, hand, obj.body_id, spec, indices, preshape, line, metres_per_unit, start_offset=start,
-            clearance=clearance, finger_clearance=2.0 * threshold, tolerance=approach_tolerance,
-            max_iterations=max_approach_iterations, joint_step=joint_step, mode=approach_mode,
+            clearance=clearance, finger_clearance=2.0 * threshold, tolerance=parameters["approach_tolerance"],
+            max_iterations=max_approach_iterations, joint_step=joint_step, mode=parameters["approach"],
             max_opening=max_opening)
         iterations = autoclose(client, hand, obj.body_id, spec, indices, angles, finger_length=finger_length,
                                threshold=threshold, joint_step=joint_step, max_iterations=max_close_iterations,
-                               finger_collisions=finger_collisions, mode=autoclose_mode)
+                               finger_collisions=finger_collisions, mode=parameters["autoclose"])
         fingers = _finger_status(client, hand, obj.body_id, spec, indices, angles, threshold, finger_length,
                                  finger_collisions)
         # as the links' distances are measured everywhere else (a large query radius: Bullet's
         # answer moves by a few 1e-5 m with the radius asked)
         min_distance = min(link_distances(client, hand, obj.body_id, 4.0 * finger_length).values(),
                            default=np.inf)
-
-    parameters = {"approach_distance": approach_distance, "palm_clearance": palm_clearance,
-                  "approach_tolerance": approach_tolerance, "close_threshold": close_threshold,
-                  "joint_step": joint_step, "inset_margin": inset_margin,
-                  "finger_collisions": finger_collisions, "placement": placement,
-                  "approach": approach_mode, "autoclose": autoclose_mode,
-                  "max_opening_deg": max_opening_deg}
-    return _grasp_record(spec, cage, finger_length, metres_per_unit, line, preshape, moved, angles,
-                         orientation, roll, attempts, iterations, fingers, min_distance, parameters)
+    return _ClosedHand(preshape, moved, angles, orientation, roll, attempts, iterations, fingers, min_distance)
 
 
 def _grasp_record(spec: HandSpec, cage: str, finger_length: float, metres_per_unit: float, line: Placement,
-                  preshape: dict, moved: dict, angles: dict, orientation: np.ndarray, roll: float,
-                  attempts: int, iterations: int, fingers: dict, min_distance: float, parameters: dict) -> dict:
-    """The JSON record :func:`synthesize_hand_grasp` returns (its doc lists the keys)."""
+                  closed: _ClosedHand, parameters: dict) -> dict:
+    """The JSON record :func:`synthesize_hand_grasp` returns (the module doc lists the keys)."""
     names = spec.revolute_joints
+    preshape, moved, angles, fingers = closed.preshape, closed.moved, closed.angles, closed.fingers
     return {
         "hand": spec.name, "cage": cage, "finger_length": float(finger_length),
         "metres_per_unit": float(metres_per_unit),
         "base_position": [float(v) for v in moved["position"]],
-        "base_orientation": [float(v) for v in orientation],
+        "base_orientation": [float(v) for v in closed.orientation],
         "joint_names": names, "joint_angles": [float(angles[name]) for name in names], "dof": spec.dof,
         "preshape": {name: float(preshape[name]) for name in names},
         "opened": {name: float(value) for name, value in sorted(moved["opened"].items())},
         "fingers": fingers,
         "all_fingers_closed": bool(all(f["touching"] or f["at_limit"] or f.get("against_finger")
                                        for f in fingers.values())),
-        "min_distance": float(min_distance), "palm_distance": float(moved["distance"]),
+        "min_distance": float(closed.min_distance), "palm_distance": float(moved["distance"]),
         "approach_reached": moved["reached"], "approach_blocked": not moved["reached"],
-        "approach_attempts": attempts, "roll": float(np.radians(roll)),
-        "approach_travel": moved["travel"], "close_iterations": int(iterations),
+        "approach_attempts": closed.attempts, "roll": float(np.radians(closed.roll)),
+        "approach_travel": moved["travel"], "close_iterations": int(closed.iterations),
         "approach_line": {"centre": [float(v) for v in line.centre], "direction": [float(v) for v in line.direction]},
         "parameters": parameters,
     }

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from geocage.hands.spec import HandSpec, _box_inertia, _cylinder_inertia, _link_xml, _vec
+from geocage.hands.spec import HandSpec, box_inertia, cylinder_inertia, link_xml, vec_text
 from geocage.hands.urdf import model_urdf
 
 
@@ -49,29 +49,29 @@ def hand_urdf(spec: HandSpec, finger_length: float, *, total_mass: float = 1.0,
     else:
         size = np.array([palm.length, palm.width, palm.thickness]) * scale
         palm_volume = float(np.prod(size))
-        palm_geometry = f'<box size="{_vec(size)}"/>'
+        palm_geometry = f'<box size="{vec_text(size)}"/>'
     sizes = [np.array([j.length, j.width, j.thickness]) * scale for j in spec.joints]
     volumes = np.array([palm_volume] + [float(np.prod(size)) for size in sizes])
     masses = total_mass * volumes / volumes.sum()
 
     if palm.shape == "cylinder":
-        palm_inertia = _cylinder_inertia(masses[0], palm.radius * scale, thickness)
+        palm_inertia = cylinder_inertia(masses[0], palm.radius * scale, thickness)
     else:
-        palm_inertia = _box_inertia(masses[0], np.array([palm.length, palm.width,
-                                                          palm.thickness]) * scale)
+        palm_inertia = box_inertia(masses[0], np.array([palm.length, palm.width,
+                                                         palm.thickness]) * scale)
     parts = [f'<?xml version="1.0"?>\n<robot name="{spec.name}">',
-             _link_xml("palm", palm_geometry, np.array([0.0, 0.0, -0.5 * thickness]),
-                       masses[0], palm_inertia, palm.colour or (0.35, 0.35, 0.4, 1.0))]
+             link_xml("palm", palm_geometry, np.array([0.0, 0.0, -0.5 * thickness]),
+                      masses[0], palm_inertia, palm.colour or (0.35, 0.35, 0.4, 1.0))]
     for joint, size, mass in zip(spec.joints, sizes, masses[1:]):
         link = joint.link
-        parts.append(_link_xml(link, f'<box size="{_vec(size)}"/>',
-                               np.array([0.5 * size[0], 0.0, 0.0]), mass,
-                               _box_inertia(mass, size), joint.colour))
+        parts.append(link_xml(link, f'<box size="{vec_text(size)}"/>',
+                              np.array([0.5 * size[0], 0.0, 0.0]), mass,
+                              box_inertia(mass, size), joint.colour))
         limit = ""
         axis = ""
         mimic = ""
         if joint.kind == "revolute":
-            axis = f'\n    <axis xyz="{_vec(joint.axis)}"/>'
+            axis = f'\n    <axis xyz="{vec_text(joint.axis)}"/>'
             limit = (f'\n    <limit lower="{joint.lower:.10g}" upper="{joint.upper:.10g}" '
                      f'effort="{effort:.10g}" velocity="{velocity:.10g}"/>')
             if joint.name in spec.couplings:
@@ -79,7 +79,7 @@ def hand_urdf(spec: HandSpec, finger_length: float, *, total_mass: float = 1.0,
                 mimic = f'\n    <mimic joint="{leader}" multiplier="{multiplier:.10g}" offset="0"/>'
         parts.append(f"""  <joint name="{joint.name}" type="{joint.kind}">
     <parent link="{joint.parent}"/><child link="{link}"/>
-    <origin xyz="{_vec(joint.origin_xyz * scale)}" rpy="{_vec(joint.origin_rpy)}"/>{axis}{limit}{mimic}
+    <origin xyz="{vec_text(joint.origin_xyz * scale)}" rpy="{vec_text(joint.origin_rpy)}"/>{axis}{limit}{mimic}
   </joint>""")
     parts.append("</robot>\n")
     return "\n".join(parts)

@@ -1,15 +1,18 @@
 """Articulated robot hands described in data (paper Section IV-D, Fig. 6).
 
-Each hand is one YAML file under ``data/hands/`` (links, joints, limits, preshapes);
-:func:`load_hand` validates it into a :class:`HandSpec` and :func:`hand_urdf` turns
-that into the URDF text PyBullet loads. Nothing about a particular hand is written
-in code.
+Each hand is one YAML file under ``data/hands/`` (links, joints, limits, preshapes).
+This module holds the file's models and what a hand is once loaded: the pydantic
+models of a hand file, :class:`JointSpec` and :class:`HandSpec`, the couplings, and
+the shared helpers of the hand modules. :func:`geocage.hands.library.load_hand`
+validates a file into a :class:`HandSpec` (a URDF hand through
+:mod:`geocage.hands.urdf`) and :func:`geocage.hands.model.hand_urdf` turns that into
+the URDF text PyBullet loads. Nothing about a particular hand is written in code.
 
 Units and frames
 ----------------
 * Every length in a hand file is a fraction of the finger length ``F_l`` (= the
   geodesic-ball radius r), so a hand has the size of the experiment it is used in;
-  :func:`hand_urdf` multiplies them by ``finger_length`` (metres). Angles are
+  :func:`geocage.hands.model.hand_urdf` multiplies them by ``finger_length`` (metres). Angles are
   degrees in the files and radians everywhere in code.
 * The hand frame is the palm frame: origin at the centre of the palm's front face,
   +z the palm normal pointing *at* the object, +x the direction of the stretched
@@ -64,11 +67,13 @@ Vector3 = tuple[float, float, float]
 Colour = tuple[float, float, float, float]
 
 
-class _Strict(BaseModel):
+class StrictModel(BaseModel):
+    """A hand file's mapping: unknown keys are errors, and the parsed model is immutable."""
+
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
-class SegmentFile(_Strict):
+class SegmentFile(StrictModel):
     name: str = Field(min_length=1)
     joint: Literal["revolute", "fixed"] = "revolute"
     axis: Vector3 = (0.0, -1.0, 0.0)  # in the segment's frame; default: positive closes
@@ -95,7 +100,7 @@ class SegmentFile(_Strict):
         return self
 
 
-class MountFile(_Strict):
+class MountFile(StrictModel):
     xyz: Optional[Vector3] = None
     radius: Optional[float] = Field(default=None, ge=0)
     azimuth_deg: Optional[float] = None
@@ -120,13 +125,13 @@ class MountFile(_Strict):
         return np.array([self.radius * np.cos(angle), self.radius * np.sin(angle), self.height])
 
 
-class FingerFile(_Strict):
+class FingerFile(StrictModel):
     name: str = Field(min_length=1)
     model: str
     mount: MountFile
 
 
-class PalmFile(_Strict):
+class PalmFile(StrictModel):
     shape: Literal["cylinder", "box"]
     radius: Optional[float] = Field(default=None, gt=0)  # cylinder
     length: Optional[float] = Field(default=None, gt=0)  # box, along x
@@ -143,16 +148,24 @@ class PalmFile(_Strict):
         return self
 
 
-class CouplingFile(_Strict):
+class CouplingFile(StrictModel):
     leader: str
     follower: str
     multiplier: float = 1.0
 
 
-class HandFile(_Strict):
+class HandFileHeader(StrictModel):
+    """The keys every hand file starts with, link-list (:class:`HandFile`) and URDF
+    (geocage.hands.urdf.UrdfHandFile) alike; their fields come first in both."""
+
     name: str
     description: str = ""
     sources: list[str] = []
+
+
+class HandFile(HandFileHeader):
+    """A link-list hand file (module doc), after ``extends`` is resolved."""
+
     cages: list[Literal["S2", "S1"]] = Field(min_length=1)
     mass_kg: float = Field(gt=0)  # the whole hand, spread over its links by volume
     # motor torque limit (N m) of each joint, by segment name ("default" for the rest): what
@@ -313,7 +326,11 @@ def apply_couplings(spec: HandSpec, angles: dict) -> dict:
 _PARSED: dict[tuple[str, str], object] = {}
 
 
-def _read_yaml(path: Path) -> dict:
+def read_yaml(path: Path) -> dict:
+    """The mapping a hand file holds (a deep copy of the parse cached by path and text).
+
+    Raises HandSpecError if the file is missing, not YAML or not a mapping.
+    """
     if not path.is_file():
         raise HandSpecError(f"{path}: no such hand file")
     text = path.read_text()
@@ -331,7 +348,7 @@ def _read_yaml(path: Path) -> dict:
     return data
 
 
-def _resolve_extends(path: Path, data: dict, seen: tuple = ()) -> dict:
+def resolve_extends(path: Path, data: dict, seen: tuple = ()) -> dict:
     """Merge ``extends: other`` (keys of this file win) and apply ``keep_fingers``."""
     if "extends" not in data:
         if "keep_fingers" in data:
@@ -343,7 +360,7 @@ def _resolve_extends(path: Path, data: dict, seen: tuple = ()) -> dict:
     parent_path = path.parent / f"{parent_name}.yaml"
     if parent_path in seen:
         raise HandSpecError(f"{path}: extends: cycle through {parent_name!r}")
-    parent = _resolve_extends(parent_path, _read_yaml(parent_path), seen + (path,))
+    parent = resolve_extends(parent_path, read_yaml(parent_path), seen + (path,))
     merged = dict(parent)
     merged.update({key: value for key, value in data.items()
                    if key not in ("extends", "keep_fingers")})
@@ -359,7 +376,8 @@ def _resolve_extends(path: Path, data: dict, seen: tuple = ()) -> dict:
     return merged
 
 
-def _format_errors(path: Path, error: ValidationError) -> str:
+def format_errors(path: Path, error: ValidationError) -> str:
+    """A pydantic ValidationError as lines ``"<file>: <key>: <message>"``."""
     lines = []
     for item in error.errors():
         key = ".".join(str(part) for part in item["loc"]) or "(top level)"
@@ -367,36 +385,43 @@ def _format_errors(path: Path, error: ValidationError) -> str:
     return "\n".join(lines)
 
 
-def _fail(path: Path, key: str, message: str):
+def fail_hand_file(path: Path, key: str, message: str):
+    """Raise HandSpecError ``"<file>: <key>: <message>"``."""
     raise HandSpecError(f"{path}: {key}: {message}")
 
 
 # ------------------------------------------------------------------------ URDF
 
 
-def _box_inertia(mass: float, size: np.ndarray) -> np.ndarray:
+def box_inertia(mass: float, size: np.ndarray) -> np.ndarray:
+    """(3,) principal inertia (kg m^2) of a solid box: mass (kg), size (3,) edge lengths (m)."""
     x, y, z = size
     return mass / 12.0 * np.array([y * y + z * z, x * x + z * z, x * x + y * y])
 
 
-def _cylinder_inertia(mass: float, radius: float, height: float) -> np.ndarray:
+def cylinder_inertia(mass: float, radius: float, height: float) -> np.ndarray:
+    """(3,) principal inertia (kg m^2) of a solid cylinder along z: mass (kg), radius and
+    height (m)."""
     side = mass * (3 * radius * radius + height * height) / 12.0
     return np.array([side, side, 0.5 * mass * radius * radius])
 
 
-def _vec(values) -> str:
+def vec_text(values) -> str:
+    """Numbers as URDF attribute text: space-separated, 10 significant digits."""
     return " ".join(f"{float(v):.10g}" for v in values)
 
 
-def _link_xml(name: str, geometry: str, origin: np.ndarray, mass: float,
-              inertia: np.ndarray, colour) -> str:
+def link_xml(name: str, geometry: str, origin: np.ndarray, mass: float,
+             inertia: np.ndarray, colour) -> str:
+    """URDF ``<link>`` text with one geometry (visual and collision) at ``origin`` (3,) m,
+    ``mass`` kg, diagonal ``inertia`` (3,) kg m^2 (floored at 1e-12) and ``colour`` rgba."""
     ixx, iyy, izz = np.maximum(inertia, 1e-12)
     return f"""  <link name="{name}">
-    <inertial><origin xyz="{_vec(origin)}"/><mass value="{mass:.10g}"/>
+    <inertial><origin xyz="{vec_text(origin)}"/><mass value="{mass:.10g}"/>
       <inertia ixx="{ixx:.10g}" ixy="0" ixz="0" iyy="{iyy:.10g}" iyz="0" izz="{izz:.10g}"/></inertial>
-    <visual><origin xyz="{_vec(origin)}"/><geometry>{geometry}</geometry>
-      <material name="{name}_colour"><color rgba="{_vec(colour)}"/></material></visual>
-    <collision><origin xyz="{_vec(origin)}"/><geometry>{geometry}</geometry></collision>
+    <visual><origin xyz="{vec_text(origin)}"/><geometry>{geometry}</geometry>
+      <material name="{name}_colour"><color rgba="{vec_text(colour)}"/></material></visual>
+    <collision><origin xyz="{vec_text(origin)}"/><geometry>{geometry}</geometry></collision>
   </link>"""
 
 

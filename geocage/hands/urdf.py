@@ -72,34 +72,33 @@ import uuid
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Literal, Optional, Union
+from typing import Callable, Literal, Optional, Union
 
 import numpy as np
 from pydantic import Field, ValidationError
 from scipy.spatial.transform import Rotation
 
-from geocage.hands.spec import (Colour, CouplingFile, HandSpec, HandSpecError, JointSpec, Vector3, _box_inertia, _fail,
-                           _format_errors, _Strict, _vec, apply_couplings)
+from geocage.hands.spec import (Colour, CouplingFile, HandFileHeader, HandSpec, HandSpecError, JointSpec, StrictModel,
+                                Vector3, apply_couplings, box_inertia, fail_hand_file, format_errors, vec_text)
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_CACHE = ROOT / "data" / "derived" / "hand_parts"
 HULL_RATIO = 0.95  # a mesh filling this share of its hull is used as its hull
 
 
-class FrameFile(_Strict):
+class FrameFile(StrictModel):
     xyz: Vector3 = (0.0, 0.0, 0.0)
     rpy_deg: Vector3 = (0.0, 0.0, 0.0)
 
 
-class DecomposeFile(_Strict):
+class DecomposeFile(StrictModel):
     threshold: float = Field(0.1, gt=0, le=1)
     resolution: int = Field(500, ge=100)
 
 
-class UrdfHandFile(_Strict):
-    name: str
-    description: str = ""
-    sources: list[str] = []
+class UrdfHandFile(HandFileHeader):
+    """A ``urdf:`` hand file (module doc)."""
+
     urdf: str
     root_link: str
     frame: FrameFile = FrameFile()
@@ -207,16 +206,12 @@ def _xyz_rpy(transform: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def resolve_urdf(value: str, hand_path: Path, fail) -> Path:
     """The URDF file a hand file's ``urdf:`` names (relative to the hand file, absolute, or pkg:)."""
-    if value.startswith("pkg:"):
-        from geocage.mesh.objects import package_root
+    from geocage.mesh.objects import PackageNotInstalled, resolve_path
 
-        package, _, rel = value[4:].partition("/")
-        root = package_root(package)
-        if root is None:
-            fail("urdf", f"package {package!r} of {value!r} is not installed")
-        path = root / rel
-    else:
-        path = Path(value) if Path(value).is_absolute() else hand_path.parent / value
+    try:
+        path = resolve_path(value, hand_path.parent)
+    except PackageNotInstalled as error:
+        fail("urdf", str(error))
     if not path.is_file():
         fail("urdf", f"no such file {path}")
     return path
@@ -294,7 +289,7 @@ def convex_parts(path: Path, mode: str, threshold: float, resolution: int) -> tu
 
 def file_digest(path: Path, data: dict) -> str:
     """sha256 over the URDF and every mesh file it names (what a cached grasp depends on)."""
-    fail = functools.partial(_fail, path)
+    fail = functools.partial(fail_hand_file, path)
     urdf = resolve_urdf(data["urdf"], path, fail)
     digest = hashlib.sha256(urdf.read_bytes())
     for mesh in ET.parse(urdf).getroot().iter("mesh"):
@@ -307,11 +302,76 @@ def file_digest(path: Path, data: dict) -> str:
 def load_urdf_hand(path: Path, data: dict):
     """Validate a ``urdf:`` hand file into a HandSpec (module doc). Raises HandSpecError
     naming the file and the key."""
+    tree = _read_urdf_tree(path, data)
+    hand = tree.hand
+    _check_closing(tree)
+    finger_of = _finger_of(tree)
+    # couplings (URDF values), then signs that make every closing joint close positively
+    couplings = _urdf_couplings(tree)
+    sign = {name: float(hand.closing.get(name, 1)) for name in tree.by_name}
+
+    scale = 1.0 / hand.finger_length_m  # metres of the URDF -> F_l
+    frame = _transform(hand.frame.xyz, np.radians(hand.frame.rpy_deg))
+    to_hand = np.linalg.inv(frame)
+    name_of = _link_names(tree)
+    shapes, colours = _link_shapes(tree, finger_of, name_of, to_hand, scale)
+    joints = [_joint_spec(tree, joint, finger_of, name_of, colours, sign, to_hand, scale) for joint in tree.chosen]
+    for key, name in [("joint_effort", n) for n in hand.joint_effort]:
+        tree.known(f"{key}.{name}", name)
+    normalised = {follower: (leader, sign[follower] * sign[leader] * multiplier)
+                  for follower, (leader, multiplier) in couplings.items()}
+
+    reach = _reach(joints, shapes, normalised)
+    volumes = {link: sum(shape.volume() for shape in items) for link, items in shapes.items()}
+    model = UrdfModel(source=tree.urdf_path, links=shapes, colours=colours, reach=reach, volumes=volumes)
+    fingers = tuple(hand.fingers)
+    for cage in hand.cages:
+        if cage not in hand.preshapes:
+            tree.fail("preshapes", f"no preshape for cage {cage!r} listed in cages")
+    spec = HandSpec(name=hand.name, path=path, description=hand.description.strip(), sources=tuple(hand.sources),
+                    cages=tuple(hand.cages), palm=None, fingers=fingers, joints=tuple(joints),
+                    couplings=normalised, preshapes={}, mass=float(hand.mass_kg), approach=hand.approach,
+                    model=model)
+    preshapes = _urdf_preshapes(tree, spec, normalised, sign, scale)
+    return replace(spec, preshapes=preshapes)
+
+
+@dataclass(frozen=True)
+class _UrdfTree:
+    """A validated ``urdf:`` hand file and the URDF subtree it selects (:func:`_read_urdf_tree`).
+
+    hand : the parsed hand file; urdf_path : the URDF file; fail : ``fail(key, message)``
+    raises HandSpecError naming the hand file; links : {link name: <link> element} of the
+    whole URDF; chosen : the <joint> elements below ``root_link``, depth first, children in
+    file order; by_name : {joint name: element} of ``chosen``; subtree_links : ``root_link``,
+    then each chosen joint's child link; moving : names of the chosen joints not fixed."""
+
+    hand: UrdfHandFile
+    urdf_path: Path
+    fail: Callable[[str, str], None]
+    links: dict
+    chosen: list
+    by_name: dict
+    subtree_links: list
+    moving: list
+
+    def known(self, key: str, name: str) -> None:
+        """Fail at ``key`` unless ``name`` is a joint of the subtree."""
+        if name not in self.by_name:
+            self.fail(key, f"{name!r} is not a joint below {self.hand.root_link!r} in {self.urdf_path.name}; "
+                           f"joints there are {list(self.by_name)}")
+
+
+def _read_urdf_tree(path: Path, data: dict) -> _UrdfTree:
+    """Validate a ``urdf:`` hand file's keys and name, parse its URDF and select the subtree
+    below ``root_link`` (depth first, children in file order: PyBullet's order too).
+
+    path : the hand file; data : its mapping -> _UrdfTree. Raises HandSpecError."""
     try:
         hand = UrdfHandFile.model_validate(data)
     except ValidationError as error:
-        raise HandSpecError(_format_errors(path, error)) from None
-    fail = functools.partial(_fail, path)
+        raise HandSpecError(format_errors(path, error)) from None
+    fail = functools.partial(fail_hand_file, path)
     if hand.name != path.stem:
         fail("name", f"must match the file name {path.stem!r}, got {hand.name!r}")
     urdf_path = resolve_urdf(hand.urdf, path, fail)
@@ -323,18 +383,10 @@ def load_urdf_hand(path: Path, data: dict):
     all_joints = robot.findall("joint")
     if hand.root_link not in links:
         fail("root_link", f"{urdf_path.name} has no link {hand.root_link!r}; links are {sorted(links)}")
-    # the subtree below root_link, depth first, children in file order (PyBullet's order too)
     children: dict[str, list] = {}
     for joint in all_joints:
         children.setdefault(joint.find("parent").get("link"), []).append(joint)
-    chosen = []
-
-    def walk(link):
-        for joint in children.get(link, []):
-            chosen.append(joint)
-            walk(joint.find("child").get("link"))
-
-    walk(hand.root_link)
+    chosen = _subtree_joints(children, hand.root_link)
     by_name = {joint.get("name"): joint for joint in chosen}
     subtree_links = [hand.root_link] + [joint.find("child").get("link") for joint in chosen]
     moving = [name for name, joint in by_name.items() if joint.get("type") != "fixed"]
@@ -342,28 +394,51 @@ def load_urdf_hand(path: Path, data: dict):
         if joint.get("type") not in ("revolute", "prismatic", "fixed", "continuous"):
             fail("urdf", f"joint {name!r} of {urdf_path.name} is a {joint.get('type')} joint; "
                          f"hands take revolute, prismatic and fixed joints")
+    return _UrdfTree(hand=hand, urdf_path=urdf_path, fail=fail, links=links, chosen=chosen, by_name=by_name,
+                     subtree_links=subtree_links, moving=moving)
 
-    def known(key, name):
-        if name not in by_name:
-            fail(key, f"{name!r} is not a joint below {hand.root_link!r} in {urdf_path.name}; "
-                      f"joints there are {list(by_name)}")
 
-    for joint_name in hand.closing:
-        known(f"closing.{joint_name}", joint_name)
+def _subtree_joints(children: dict, root: str) -> list:
+    """The <joint> elements below link ``root``, depth first; ``children`` is {parent link:
+    [<joint> element]} in file order, which each link's joints keep."""
+    chosen = []
+
+    def walk(link):
+        for joint in children.get(link, []):
+            chosen.append(joint)
+            walk(joint.find("child").get("link"))
+
+    walk(root)
+    return chosen
+
+
+def _check_closing(tree: _UrdfTree) -> None:
+    """Fail unless every ``closing:`` joint is a revolute or prismatic joint of the subtree
+    with a <limit>."""
+    by_name = tree.by_name
+    for joint_name in tree.hand.closing:
+        tree.known(f"closing.{joint_name}", joint_name)
         if by_name[joint_name].get("type") not in ("revolute", "prismatic") or by_name[joint_name].find("limit") is None:
-            fail(f"closing.{joint_name}", "a closing joint must be revolute or prismatic with <limit lower upper>")
+            tree.fail(f"closing.{joint_name}",
+                      "a closing joint must be revolute or prismatic with <limit lower upper>")
+
+
+def _finger_of(tree: _UrdfTree) -> dict[str, str]:
+    """{joint name: finger} for the joints ``fingers:`` lists and, below them, their fixed
+    (and otherwise unlisted) descendants; joints on no finger are left out (the palm)."""
+    by_name, fail = tree.by_name, tree.fail
     finger_of: dict[str, str] = {}
-    for finger, names in hand.fingers.items():
+    for finger, names in tree.hand.fingers.items():
         if not names:
             fail(f"fingers.{finger}", "needs at least one joint")
         for name in names:
-            known(f"fingers.{finger}", name)
+            tree.known(f"fingers.{finger}", name)
             if name in finger_of:
                 fail(f"fingers.{finger}", f"{name!r} is already on finger {finger_of[name]!r}")
             finger_of[name] = finger
     # fixed (and otherwise unlisted) descendants of a finger joint belong to its finger
-    parent_joint = {joint.find("child").get("link"): joint.get("name") for joint in chosen}
-    for joint in chosen:
+    parent_joint = {joint.find("child").get("link"): joint.get("name") for joint in tree.chosen}
+    for joint in tree.chosen:
         name = joint.get("name")
         if name in finger_of:
             continue
@@ -372,23 +447,30 @@ def load_urdf_hand(path: Path, data: dict):
             up = parent_joint.get(by_name[up].find("parent").get("link"))
         if up is not None:
             finger_of[name] = finger_of[up]
+    return finger_of
 
-    # couplings (URDF values), then signs that make every closing joint close positively
+
+def _urdf_couplings(tree: _UrdfTree) -> dict[str, tuple[str, float]]:
+    """{follower: (leader, multiplier)} in URDF values, from ``couplings:`` or else the
+    URDF's <mimic> tags, checked (moving joints, no closing follower, one leader each, no
+    chains)."""
+    hand, fail = tree.hand, tree.fail
     if hand.couplings is not None:
         raw = [(c.leader, c.follower, c.multiplier, f"couplings.{i}") for i, c in enumerate(hand.couplings)]
     else:
         raw = []
-        for name, joint in by_name.items():
+        for name, joint in tree.by_name.items():
             mimic = joint.find("mimic")
             if mimic is not None:
                 if float(mimic.get("offset", 0) or 0) != 0:
-                    fail("couplings", f"{urdf_path.name}: {name!r} mimics with an offset; give couplings: instead")
+                    fail("couplings",
+                         f"{tree.urdf_path.name}: {name!r} mimics with an offset; give couplings: instead")
                 raw.append((mimic.get("joint"), name, float(mimic.get("multiplier", 1) or 1), f"<mimic> of {name}"))
     couplings = {}
     for leader, follower, multiplier, key in raw:
         for joint_name in (leader, follower):
-            known(key, joint_name)
-            if joint_name not in moving:
+            tree.known(key, joint_name)
+            if joint_name not in tree.moving:
                 fail(key, f"{joint_name!r} is a fixed joint")
         if follower in hand.closing:
             fail(key, f"follower {follower!r} must not be in closing: its leader {leader!r} moves it")
@@ -398,139 +480,172 @@ def load_urdf_hand(path: Path, data: dict):
     for follower, (leader, _) in couplings.items():
         if leader in couplings:
             fail("couplings", f"leader {leader!r} is itself a follower")
-    sign = {name: float(hand.closing.get(name, 1)) for name in by_name}
+    return couplings
 
-    scale = 1.0 / hand.finger_length_m  # metres of the URDF -> F_l
-    frame = _transform(hand.frame.xyz, np.radians(hand.frame.rpy_deg))
-    to_hand = np.linalg.inv(frame)
+
+def _link_names(tree: _UrdfTree) -> dict[str, str]:
+    """{URDF link: name in the written URDF} for the subtree (``root_link`` becomes ``palm``);
+    fails if a link below the root is called ``palm`` or ``collision:`` names a link not in
+    the subtree."""
+    hand, subtree_links = tree.hand, tree.subtree_links
     name_of = {hand.root_link: "palm"}
     for link in subtree_links[1:]:
         if link == "palm":
-            fail("urdf", f"{urdf_path.name} has a link named 'palm' below the root; rename it")
+            tree.fail("urdf", f"{tree.urdf_path.name} has a link named 'palm' below the root; rename it")
         name_of[link] = link
     for link_name in hand.collision:
         if link_name not in subtree_links:
-            fail(f"collision.{link_name}", f"not a link below {hand.root_link!r}; links are {subtree_links}")
+            tree.fail(f"collision.{link_name}", f"not a link below {hand.root_link!r}; links are {subtree_links}")
+    return name_of
 
-    def scaled(transform):
-        out = transform.copy()
-        out[:3, 3] *= scale
-        return out
 
+def _scaled(transform: np.ndarray, scale: float) -> np.ndarray:
+    """A copy of a (4, 4) transform with its translation multiplied by ``scale`` (m -> F_l)."""
+    out = transform.copy()
+    out[:3, 3] *= scale
+    return out
+
+
+def _link_shapes(tree: _UrdfTree, finger_of: dict, name_of: dict, to_hand: np.ndarray,
+                 scale: float) -> tuple[dict, dict]:
+    """Collision shapes and colours of the subtree's links, keyed by written link name.
+
+    finger_of : {joint: finger}; name_of : {URDF link: written name}; to_hand : (4, 4) root
+    link frame -> hand frame; scale : F_l per metre -> ({link: tuple of Shape, lengths in
+    F_l, in the link frame (the hand frame for the palm)}, {link: rgba tuple})."""
+    hand, urdf_path = tree.hand, tree.urdf_path
     shapes, colours = {}, {}
-    finger_links = {by_name[j].find("child").get("link") for j in finger_of}
-    for link in subtree_links:
-        element = links.get(link)
+    finger_links = {tree.by_name[j].find("child").get("link") for j in finger_of}
+    for link in tree.subtree_links:
+        element = tree.links.get(link)
         if element is None:
-            fail("urdf", f"{urdf_path.name}: joint child link {link!r} is not defined")
+            tree.fail("urdf", f"{urdf_path.name}: joint child link {link!r} is not defined")
         re_frame = to_hand if link == hand.root_link else np.eye(4)
         mode = hand.collision.get(link, "parts" if link in finger_links else "hull")
-        found = []
-        for index, collision in enumerate(element.findall("collision")):
-            geometry = collision.find("geometry")
-            key = f"urdf: {urdf_path.name}: link {link!r} collision {index}"
-            if geometry is None or len(geometry) == 0:
-                continue
-            item = geometry[0]
-            transform = scaled(re_frame @ _origin(collision))
-            if item.tag == "box":
-                size = tuple(float(v) * scale for v in item.get("size").split())
-                found.append(Shape("box", transform, size))
-            elif item.tag in ("cylinder", "capsule"):
-                found.append(Shape("cylinder", transform, (float(item.get("radius")) * scale,
-                                                           float(item.get("length")) * scale)))
-            elif item.tag == "sphere":
-                found.append(Shape("sphere", transform, (float(item.get("radius")) * scale,)))
-            elif item.tag == "mesh":
-                mesh_path = resolve_mesh(item.get("filename", ""), urdf_path)
-                if mesh_path is None:
-                    fail(key.partition(": ")[2], f"mesh file {item.get('filename')!r} not found "
-                                                 f"(looked beside {urdf_path})")
-                mesh_scale = np.array([float(v) for v in item.get("scale", "1 1 1").split()])
-                try:
-                    parts = convex_parts(mesh_path, mode, hand.decompose.threshold, hand.decompose.resolution)
-                except ValueError as error:
-                    fail(key.partition(": ")[2], str(error))
-                found.append(Shape("mesh", transform, (),
-                                   tuple((v * mesh_scale * scale, f) for v, f in parts)))
-            else:
-                fail(key.partition(": ")[2], f"unknown geometry <{item.tag}>")
-        shapes[name_of[link]] = tuple(found)
+        shapes[name_of[link]] = tuple(_collision_shapes(tree, link, element, re_frame, mode, scale))
         material = element.find("visual/material/color")
         colour = (tuple(float(v) for v in material.get("rgba").split()) if material is not None
                   else hand.finger_colour if link in finger_links else hand.colour)
         colours[name_of[link]] = tuple(colour or ((0.85, 0.55, 0.2, 1.0) if link in finger_links
                                                   else (0.35, 0.35, 0.4, 1.0)))
+    return shapes, colours
 
-    joints = []
-    for joint in chosen:
-        name = joint.get("name")
-        parent_link = joint.find("parent").get("link")
-        origin = _origin(joint)
-        if parent_link == hand.root_link:
-            origin = to_hand @ origin
-        xyz, rpy = _xyz_rpy(scaled(origin))
-        kind = joint.get("type")
-        kind = "revolute" if kind == "continuous" else kind
-        axis_element = joint.find("axis")
-        axis = np.array([float(v) for v in axis_element.get("xyz").split()]) if axis_element is not None \
-            else np.array([1.0, 0.0, 0.0])
-        if kind != "fixed" and np.linalg.norm(axis) < 1e-12:
-            fail("urdf", f"{urdf_path.name}: joint {name!r} has a zero axis")
-        axis = axis / max(np.linalg.norm(axis), 1e-12) * sign[name]
-        lower = upper = 0.0
-        if kind != "fixed":
-            limit = joint.find("limit")
-            if limit is None or limit.get("lower") is None or limit.get("upper") is None:
-                if joint.get("type") != "continuous":
-                    fail("urdf", f"{urdf_path.name}: joint {name!r} has no <limit lower upper>")
-                lower, upper = -np.pi, np.pi
-            else:
-                lower, upper = float(limit.get("lower")), float(limit.get("upper"))
-            if kind == "prismatic":
-                lower, upper = lower * scale, upper * scale
-            if sign[name] < 0:
-                lower, upper = -upper, -lower
-        effort = hand.joint_effort.get(name)
-        if effort is None and kind != "fixed":
-            limit = joint.find("limit")
-            effort = float(limit.get("effort", 0) or 0) if limit is not None else 0.0
-        if kind != "fixed" and not effort > 0:
-            fail(f"joint_effort.{name}", f"needs a motor limit > 0 (the URDF gives {effort!r})")
-        joints.append(JointSpec(
-            name=name, finger=finger_of.get(name), parent=name_of[parent_link], origin_xyz=xyz, origin_rpy=rpy,
-            kind=kind, axis=axis, lower=lower, upper=upper, closes=name in hand.closing,
-            length=0.0, width=0.0, thickness=0.0,
-            colour=colours[name_of[joint.find("child").get("link")]],
-            max_torque=float(effort) if kind != "fixed" else 0.0, child=name_of[joint.find("child").get("link")]))
-    for key, name in [("joint_effort", n) for n in hand.joint_effort]:
-        known(f"{key}.{name}", name)
-    normalised = {follower: (leader, sign[follower] * sign[leader] * multiplier)
-                  for follower, (leader, multiplier) in couplings.items()}
 
-    reach = _reach(joints, shapes, normalised)
-    volumes = {link: sum(shape.volume() for shape in items) for link, items in shapes.items()}
-    model = UrdfModel(source=urdf_path, links=shapes, colours=colours, reach=reach, volumes=volumes)
-    fingers = tuple(hand.fingers)
-    for cage in hand.cages:
-        if cage not in hand.preshapes:
-            fail("preshapes", f"no preshape for cage {cage!r} listed in cages")
-    spec = HandSpec(name=hand.name, path=path, description=hand.description.strip(), sources=tuple(hand.sources),
-                    cages=tuple(hand.cages), palm=None, fingers=fingers, joints=tuple(joints),
-                    couplings=normalised, preshapes={}, mass=float(hand.mass_kg), approach=hand.approach,
-                    model=model)
-    joint_by_name = {joint.name: joint for joint in joints}
+def _collision_shapes(tree: _UrdfTree, link: str, element, re_frame: np.ndarray, mode: str,
+                      scale: float) -> list[Shape]:
+    """The Shapes of one <link> element's <collision> tags, in file order (empty ones skipped).
+
+    re_frame : (4, 4) applied before each collision origin (the hand frame for the root);
+    mode : "hull" | "parts" for meshes; scale : F_l per metre -> list of Shape (F_l)."""
+    hand, urdf_path, fail = tree.hand, tree.urdf_path, tree.fail
+    found = []
+    for index, collision in enumerate(element.findall("collision")):
+        geometry = collision.find("geometry")
+        key = f"urdf: {urdf_path.name}: link {link!r} collision {index}"
+        if geometry is None or len(geometry) == 0:
+            continue
+        item = geometry[0]
+        transform = _scaled(re_frame @ _origin(collision), scale)
+        if item.tag == "box":
+            size = tuple(float(v) * scale for v in item.get("size").split())
+            found.append(Shape("box", transform, size))
+        elif item.tag in ("cylinder", "capsule"):
+            found.append(Shape("cylinder", transform, (float(item.get("radius")) * scale,
+                                                       float(item.get("length")) * scale)))
+        elif item.tag == "sphere":
+            found.append(Shape("sphere", transform, (float(item.get("radius")) * scale,)))
+        elif item.tag == "mesh":
+            mesh_path = resolve_mesh(item.get("filename", ""), urdf_path)
+            if mesh_path is None:
+                fail(key.partition(": ")[2], f"mesh file {item.get('filename')!r} not found "
+                                             f"(looked beside {urdf_path})")
+            mesh_scale = np.array([float(v) for v in item.get("scale", "1 1 1").split()])
+            try:
+                parts = convex_parts(mesh_path, mode, hand.decompose.threshold, hand.decompose.resolution)
+            except ValueError as error:
+                fail(key.partition(": ")[2], str(error))
+            found.append(Shape("mesh", transform, (),
+                               tuple((v * mesh_scale * scale, f) for v, f in parts)))
+        else:
+            fail(key.partition(": ")[2], f"unknown geometry <{item.tag}>")
+    return found
+
+
+def _joint_spec(tree: _UrdfTree, joint, finger_of: dict, name_of: dict, colours: dict, sign: dict,
+                to_hand: np.ndarray, scale: float) -> JointSpec:
+    """The JointSpec of one chosen <joint> element, in the written URDF's frames and F_l.
+
+    finger_of : {joint: finger}; name_of : {URDF link: written name}; colours : {written
+    link: rgba}; sign : {joint: +1.0 | -1.0} (-1 flips the axis and limits so that a positive
+    step closes); to_hand : (4, 4) root link frame -> hand frame; scale : F_l per metre."""
+    hand, fail = tree.hand, tree.fail
+    name = joint.get("name")
+    parent_link = joint.find("parent").get("link")
+    origin = _origin(joint)
+    if parent_link == hand.root_link:
+        origin = to_hand @ origin
+    xyz, rpy = _xyz_rpy(_scaled(origin, scale))
+    kind = joint.get("type")
+    kind = "revolute" if kind == "continuous" else kind
+    axis_element = joint.find("axis")
+    axis = np.array([float(v) for v in axis_element.get("xyz").split()]) if axis_element is not None \
+        else np.array([1.0, 0.0, 0.0])
+    if kind != "fixed" and np.linalg.norm(axis) < 1e-12:
+        fail("urdf", f"{tree.urdf_path.name}: joint {name!r} has a zero axis")
+    axis = axis / max(np.linalg.norm(axis), 1e-12) * sign[name]
+    lower, upper = _joint_limits(tree, joint, kind, sign[name], scale)
+    effort = hand.joint_effort.get(name)
+    if effort is None and kind != "fixed":
+        limit = joint.find("limit")
+        effort = float(limit.get("effort", 0) or 0) if limit is not None else 0.0
+    if kind != "fixed" and not effort > 0:
+        fail(f"joint_effort.{name}", f"needs a motor limit > 0 (the URDF gives {effort!r})")
+    return JointSpec(
+        name=name, finger=finger_of.get(name), parent=name_of[parent_link], origin_xyz=xyz, origin_rpy=rpy,
+        kind=kind, axis=axis, lower=lower, upper=upper, closes=name in hand.closing,
+        length=0.0, width=0.0, thickness=0.0,
+        colour=colours[name_of[joint.find("child").get("link")]],
+        max_torque=float(effort) if kind != "fixed" else 0.0, child=name_of[joint.find("child").get("link")])
+
+
+def _joint_limits(tree: _UrdfTree, joint, kind: str, sign: float, scale: float) -> tuple[float, float]:
+    """(lower, upper) of a <joint> element in the spec's units: rad for a revolute joint
+    ([-pi, pi] for a continuous one without limits), F_l for a prismatic one (``scale``: F_l
+    per metre), swapped and negated if ``sign`` < 0; (0, 0) for a fixed joint (``kind``,
+    continuous already read as revolute)."""
+    lower = upper = 0.0
+    if kind != "fixed":
+        limit = joint.find("limit")
+        if limit is None or limit.get("lower") is None or limit.get("upper") is None:
+            if joint.get("type") != "continuous":
+                tree.fail("urdf", f"{tree.urdf_path.name}: joint {joint.get('name')!r} has no <limit lower upper>")
+            lower, upper = -np.pi, np.pi
+        else:
+            lower, upper = float(limit.get("lower")), float(limit.get("upper"))
+        if kind == "prismatic":
+            lower, upper = lower * scale, upper * scale
+        if sign < 0:
+            lower, upper = -upper, -lower
+    return lower, upper
+
+
+def _urdf_preshapes(tree: _UrdfTree, spec: HandSpec, couplings: dict, sign: dict, scale: float) -> dict:
+    """{cage: {moving joint: value}} of the ``preshapes:`` (rad, or F_l for a prismatic joint;
+    ``open`` / ``closed`` the limits), followers filled in by ``couplings`` ({follower:
+    (leader, multiplier)}, normalised); ``sign`` {joint: +-1.0}, ``scale`` F_l per metre."""
+    fail = tree.fail
+    joint_by_name = {joint.name: joint for joint in spec.joints}
     preshapes = {}
-    for cage, values in hand.preshapes.items():
+    for cage, values in tree.hand.preshapes.items():
         angles = {}
         for name, value in values.items():
             key = f"preshapes.{cage}.{name}"
-            known(key, name)
+            tree.known(key, name)
             joint = joint_by_name[name]
             if joint.kind == "fixed":
                 fail(key, "is a fixed joint")
-            if name in normalised:
-                fail(key, f"is driven by {normalised[name][0]!r}; set the leader")
+            if name in couplings:
+                fail(key, f"is driven by {couplings[name][0]!r}; set the leader")
             if value == "open":
                 angle = joint.lower
             elif value == "closed":
@@ -541,12 +656,12 @@ def load_urdf_hand(path: Path, data: dict):
                 fail(key, f"{value} is outside the joint's limits")
             angles[name] = float(angle)
         full = apply_couplings(spec, angles)
-        for follower in normalised:
+        for follower in couplings:
             joint = joint_by_name[follower]
             if not joint.lower - 1e-9 <= full[follower] <= joint.upper + 1e-9:
                 fail(f"preshapes.{cage}", f"coupled {follower!r} would be outside its limits")
         preshapes[cage] = full
-    return replace(spec, preshapes=preshapes)
+    return preshapes
 
 
 def _reach(joints: list, shapes: dict, couplings: dict) -> dict:
@@ -589,7 +704,7 @@ def _geometry_xml(shape: Shape, scale: float, folder: Path) -> list[tuple[str, n
     transform = shape.transform.copy()
     transform[:3, 3] *= scale
     if shape.kind == "box":
-        return [(f'<box size="{_vec(np.asarray(shape.size) * scale)}"/>', transform)]
+        return [(f'<box size="{vec_text(np.asarray(shape.size) * scale)}"/>', transform)]
     if shape.kind == "cylinder":
         return [(f'<cylinder radius="{shape.size[0] * scale:.10g}" length="{shape.size[1] * scale:.10g}"/>',
                  transform)]
@@ -597,7 +712,7 @@ def _geometry_xml(shape: Shape, scale: float, folder: Path) -> list[tuple[str, n
         return [(f'<sphere radius="{shape.size[0] * scale:.10g}"/>', transform)]
     out = []
     for vertices, faces in shape.parts:
-        lines = [f"v {_vec(v)}" for v in vertices * scale] + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces]
+        lines = [f"v {vec_text(v)}" for v in vertices * scale] + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces]
         text = "\n".join(lines) + "\n"
         # content-addressed and kept (not in the loading's temporary folder), so that a viewer
         # can read a link's mesh back from PyBullet's visual shape data after the loading
@@ -644,17 +759,18 @@ def model_urdf(spec, finger_length: float, total_mass: float) -> str:
         low, high = points.min(axis=0), points.max(axis=0)
         size = np.maximum(high - low, 1e-4 * scale)
         mass = masses[link]
-        inertia = np.maximum(_box_inertia(mass, size), 1e-12)
+        inertia = np.maximum(box_inertia(mass, size), 1e-12)
         body = [f'  <link name="{link}">',
-                f'    <inertial><origin xyz="{_vec((low + high) / 2)}"/><mass value="{mass:.10g}"/>'
+                f'    <inertial><origin xyz="{vec_text((low + high) / 2)}"/><mass value="{mass:.10g}"/>'
                 f'<inertia ixx="{inertia[0]:.10g}" ixy="0" ixz="0" iyy="{inertia[1]:.10g}" iyz="0" '
                 f'izz="{inertia[2]:.10g}"/></inertial>']
         for number, shape in enumerate(items):
             for geometry, transform in _geometry_xml(shape, scale, folder):
                 xyz, rpy = _xyz_rpy(transform)
-                origin = f'<origin xyz="{_vec(xyz)}" rpy="{_vec(rpy)}"/>'
+                origin = f'<origin xyz="{vec_text(xyz)}" rpy="{vec_text(rpy)}"/>'
                 body.append(f'    <visual>{origin}<geometry>{geometry}</geometry>'
-                            f'<material name="{link}_{number}"><color rgba="{_vec(model.colours[link])}"/></material>'
+                            f'<material name="{link}_{number}">'
+                            f'<color rgba="{vec_text(model.colours[link])}"/></material>'
                             f'</visual>')
                 body.append(f"    <collision>{origin}<geometry>{geometry}</geometry></collision>")
         body.append("  </link>")
@@ -662,10 +778,10 @@ def model_urdf(spec, finger_length: float, total_mass: float) -> str:
     for joint in spec.joints:
         text = [f'  <joint name="{joint.name}" type="{joint.kind}">',
                 f'    <parent link="{joint.parent}"/><child link="{joint.child}"/>',
-                f'    <origin xyz="{_vec(joint.origin_xyz * scale)}" rpy="{_vec(joint.origin_rpy)}"/>']
+                f'    <origin xyz="{vec_text(joint.origin_xyz * scale)}" rpy="{vec_text(joint.origin_rpy)}"/>']
         if joint.kind != "fixed":
             axis = joint.axis * (scale if joint.kind == "prismatic" else 1.0)
-            text.append(f'    <axis xyz="{_vec(axis)}"/>')
+            text.append(f'    <axis xyz="{vec_text(axis)}"/>')
             text.append(f'    <limit lower="{joint.lower:.10g}" upper="{joint.upper:.10g}" effort="1000" velocity="10"/>')
         text.append("  </joint>")
         parts.append("\n".join(text))

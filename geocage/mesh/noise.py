@@ -1,4 +1,4 @@
-"""noise: the perturbed point cloud of Algorithm 1 ("remove all faces, add uniform noise").
+"""The noise model: the perturbed point cloud of Algorithm 1 ("remove all faces, add uniform noise").
 
 Points are the original's vertices. When the original has fewer than ``min_points``
 vertices (the cow has 2,903), uniform area-weighted samples of its surface are added

@@ -48,6 +48,30 @@ def package_root(package: str) -> Path | None:
     return Path(list(found.submodule_search_locations)[0])
 
 
+class PackageNotInstalled(LookupError):
+    """A ``pkg:PACKAGE/...`` path names a package that is not installed."""
+
+
+def package_path(value: str) -> tuple[Path, Path]:
+    """``pkg:PACKAGE/relative/path`` -> (the installed package's folder, the path inside it).
+    Raises PackageNotInstalled, whose message names the package and ``value``."""
+    package, _, rel = value[4:].partition("/")
+    root = package_root(package)
+    if root is None:
+        raise PackageNotInstalled(f"package {package!r} of {value!r} is not installed")
+    return root, root / rel
+
+
+def resolve_path(value: str, base: Path) -> Path:
+    """A path as params and hand files write it: ``pkg:PACKAGE/...`` inside an installed
+    package (:func:`package_path`), an absolute path as it is, anything else relative to
+    ``base``."""
+    if value.startswith("pkg:"):
+        return package_path(value)[1]
+    path = Path(value)
+    return path if path.is_absolute() else base / path
+
+
 def discover(patterns: str | list[str], base: Path) -> dict[str, str]:
     """Object name -> path string (as ``objects.NAME.path`` takes it) of every mesh file
     that ``patterns`` (a folder or glob, or a list of them; relative to ``base`` or
@@ -58,11 +82,11 @@ def discover(patterns: str | list[str], base: Path) -> dict[str, str]:
     sources: dict[str, Path] = {}
     for pattern in [patterns] if isinstance(patterns, str) else list(patterns):
         if pattern.startswith("pkg:"):
-            package, _, rel = pattern[4:].partition("/")
-            root = package_root(package)
-            if root is None:
-                raise DiscoveryError(f"objects_dir: package {package!r} of {pattern!r} is not installed")
-            target = root / rel
+            package = pattern[4:].partition("/")[0]
+            try:
+                root, target = package_path(pattern)
+            except PackageNotInstalled as error:
+                raise DiscoveryError(f"objects_dir: {error}") from None
         else:
             root = None
             target = Path(pattern) if Path(pattern).is_absolute() else base / pattern

@@ -1,4 +1,4 @@
-"""reconstruct: a closed, manifold surface from the noisy point cloud.
+"""Surface reconstruction: a closed, manifold surface from the noisy point cloud.
 
 1. Normals. ``normals: carried`` (the default): the points keep the normals of the
    surface they were sampled from (what MeshLab keeps when faces are removed, and very

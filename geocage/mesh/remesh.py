@@ -1,9 +1,9 @@
-"""remesh: an almost equilateral mesh of about ``target_vertices`` vertices.
+"""Isotropic remeshing: an almost equilateral mesh of about ``target_vertices`` vertices.
 
 gpytoolbox's ``remesh_botsch`` (Botsch & Kobbelt's split / collapse / flip / tangential
 relaxation, projected back onto the input) reaches edge lengths within 30 % of the
 mean on 99 % of the edges on our smooth objects; it is the remesher we measured best
-(see the README). The vertex count of a closed surface of area A remeshed at edge
+(docs/setup.md, the libraries and why). The vertex count of a closed surface of area A remeshed at edge
 length h is about 2A / (sqrt(3) h^2), so h starts there and is corrected by
 sqrt(n / target) until the count is within ``tolerance``.
 
@@ -15,7 +15,6 @@ survives remeshing.
 from __future__ import annotations
 
 import numpy as np
-
 
 EDGE_LENGTH_CALIBRATION = 0.95
 

@@ -8,6 +8,7 @@ for a union of convex parts.
 """
 
 from __future__ import annotations
+
 import numpy as np
 
 
@@ -220,7 +221,7 @@ def surface_query(vertices: np.ndarray, faces: np.ndarray) -> SurfaceQuery:
     """A :class:`SurfaceQuery` of the mesh, kept for the next call with the same mesh (a
     worker places every hand of an object on the same original mesh; queries do not
     change it). At most 8 meshes are kept."""
-    from geocage.workflow.cache import array_digest
+    from geocage.digest import array_digest
 
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.int64)

@@ -7,6 +7,7 @@ face. Angles are atan2(|a x b|, a . b), so a zero-length edge gives angle 0, nev
 """
 
 from __future__ import annotations
+
 import numpy as np
 
 TWO_PI = 2.0 * np.pi

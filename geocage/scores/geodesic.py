@@ -34,6 +34,8 @@ from typing import Callable
 
 import numpy as np
 
+from geocage.scores.curvature import edge_face_counts
+
 WORD_BITS = 64
 # Cluster size (in 64-bit words of centres) for large meshes; the measured optimum at
 # 20,000 vertices (benchmarks/bench_scores.py). Meshes of up to SINGLE_CLUSTER_MAX
@@ -81,10 +83,7 @@ def mesh_graph(vertices: np.ndarray, faces: np.ndarray) -> MeshGraph:
     faces : (m, 3) int64, indices in [0, n), three distinct indices per face.
     """
     n = len(vertices)
-    pairs = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    pairs.sort(axis=1)
-    keys = np.unique(pairs[:, 0] * n + pairs[:, 1])
-    edges = np.stack([keys // n, keys % n], axis=1)
+    edges, _ = edge_face_counts(faces, n)
     lengths = np.linalg.norm(vertices[edges[:, 1]] - vertices[edges[:, 0]], axis=1)
     src = np.concatenate([edges[:, 0], edges[:, 1]])
     dst = np.concatenate([edges[:, 1], edges[:, 0]])
@@ -97,6 +96,17 @@ def mesh_graph(vertices: np.ndarray, faces: np.ndarray) -> MeshGraph:
     table[np.arange(n), 0] = np.arange(n)
     table[src, column] = dst
     return MeshGraph(n, edges, lengths, table)
+
+
+def face_components(faces: np.ndarray, n: int) -> tuple[int, np.ndarray]:
+    """Connected components of the vertices through faces: count and (n,) int32 labels
+    (scipy's numbering: by lowest vertex; a vertex in no face is its own component)."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    rows = np.concatenate([faces[:, 0], faces[:, 0]])
+    cols = np.concatenate([faces[:, 1], faces[:, 2]])
+    return connected_components(csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n)), directed=False)
 
 
 def morton_order(vertices: np.ndarray, bits: int = 10) -> np.ndarray:
@@ -382,14 +392,9 @@ def heat_distances(vertices: np.ndarray, faces: np.ndarray) -> Callable[[np.ndar
     other components are inf, and so are non-finite solver outputs.
     """
     import potpourri3d as pp3d
-    from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import connected_components
 
     n = len(vertices)
-    rows = np.repeat(faces[:, 0], 2)
-    cols = faces[:, 1:].ravel()
-    _, label = connected_components(csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n)),
-                                    directed=False)
+    _, label = face_components(faces, n)
     solvers, local_index, members = {}, np.full(n, -1, dtype=np.int64), {}
     for component in np.unique(label[faces[:, 0]]):
         keep = faces[label[faces[:, 0]] == component]

@@ -1,7 +1,7 @@
 """Which ball to grasp: the paper's ranking, and ``holdable``, which prefers places a hand can hold.
 
 Pure functions and small classes on arrays; object units, radians. Used by
-:class:`stages.scores.ScoreResult`.
+:class:`geocage.scores.scoring.ScoreResult`.
 
 ``paper`` (the paper, Sec. IV-C, as this project always ran it)
     S^2: vertices by S_r descending among non-concave centres; S^1: all vertices by W_r
@@ -69,8 +69,9 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
 
-from geocage.scores.slip import SLIP_AZIMUTHS, SLIP_TILT_STEP, slide_slants  # noqa: F401 (re-exported)
-from geocage.scores.slip import distance_from_origin, farthest, ring_margin, ring_sides
+from geocage.scores.curvature import edge_face_counts
+from geocage.scores.slip import distance_from_origin, farthest, ring_margin, ring_sides, slide_slants
+from geocage.scores.winding import unique_crossings
 
 RANKINGS = ("holdable", "paper")
 TIE_TOL = 1e-9    # scores this close are tied (then ordered by the next key)
@@ -101,11 +102,11 @@ def rank(score: np.ndarray, eligible: np.ndarray, n: int | None = None,
     Returns (min(n, eligible count),) int64.
     """
     index = np.nonzero(eligible)[0]
-    key = np.rint(score[index] / TIE_TOL)
+    key = _tie_key(score[index])
     order = index[np.lexsort((index, -key))]
     if tiebreak is None:
         return order if n is None else order[:n]
-    key = np.rint(score[order] / TIE_TOL)
+    key = _tie_key(score[order])
     wanted = len(order) if n is None else min(int(n), len(order))
     out, start = [], 0
     while start < len(order) and sum(len(part) for part in out) < wanted:
@@ -160,6 +161,13 @@ def _tie_key(values: np.ndarray) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- topology
+
+def undirected_keys(u: np.ndarray, w: np.ndarray, n: int) -> np.ndarray:
+    """Key min(u, w) * n + max(u, w) of the undirected edges (u, w) of a mesh of n vertices;
+    u, w (k,) int64 -> (k,) int64. For sorted unique edges (u < w) it is u * n + w, the
+    ``edge_keys`` of :class:`CutParity` and :class:`SlipMargins`."""
+    return np.minimum(u, w) * n + np.maximum(u, w)
+
 
 class CutParity:
     """Z/2 homology of a triangle mesh, to tell separating closed curves from handles.
@@ -273,8 +281,7 @@ class CutParity:
 
     def edge_ids(self, u: np.ndarray, w: np.ndarray) -> np.ndarray:
         """Rows of ``edges`` of the undirected edges (u, w); (k,) int64."""
-        key = np.minimum(u, w) * self.n + np.maximum(u, w)
-        return np.searchsorted(self.edge_keys, key)
+        return np.searchsorted(self.edge_keys, undirected_keys(u, w, self.n))
 
     def non_separating(self, ptr: np.ndarray, edge_u: np.ndarray, edge_w: np.ndarray,
                        use: np.ndarray) -> np.ndarray:
@@ -394,8 +401,7 @@ def _capped(n: int, faces: np.ndarray, edges: np.ndarray, counts: np.ndarray | N
     counts (e,): faces on each edge, if known. Returns faces, edges, vertex count and
     whether the result is a closed 2-manifold."""
     if counts is None:
-        pairs = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-        counts = np.unique(pairs[:, 0] * n + pairs[:, 1], return_counts=True)[1]
+        counts = edge_face_counts(faces, n)[1]
     if (counts > 2).any() or len(counts) != len(edges):
         return faces, edges, n, False
     boundary = edges[counts == 1]
@@ -443,7 +449,7 @@ class SlipMargins:
         self._rings: dict = {}  # ring key -> record (sides, their sizes, bound, margin)
         self._ring_of: dict = {}  # centre -> ring key
         # a ring is one piece of one plane: its plane and its lowest crossed edge identify it
-        self._cross_keys = np.minimum(paths.edge_u, paths.edge_w) * n + np.maximum(paths.edge_u, paths.edge_w)
+        self._cross_keys = undirected_keys(paths.edge_u, paths.edge_w, n)
         self._lowest = np.full(n, -1, dtype=np.int64)
         has = np.diff(paths.ptr) > 0
         if has.any():
@@ -498,7 +504,7 @@ class SlipMargins:
             far = farthest(self.vertices, centres, e1, e2, a_side, b_side)  # (k, 2)
             counts = np.stack([a_side.sum(axis=1), b_side.sum(axis=1)], axis=1)
         to_ring = distance_from_origin(self.paths.ptr, reps, self.paths.plane_xy)  # (k,)
-        winds = self.paths.swept[reps] >= TWO_PI - WIND_TOL
+        winds = winds_round(self.paths.swept[reps])
         # round Z a point within to_ring of Z is inside the ring, and one outside is at
         # most |x| - to_ring from it
         bound = np.where(winds & np.isfinite(far).all(axis=1),
@@ -511,11 +517,7 @@ class SlipMargins:
     def _crossings(self, reps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The crossings of the rings of centres reps (k,), each once (a loop's last one
         repeats its first): their ring (t,) and their rows in the paths (t,)."""
-        paths = self.paths
-        count = paths.ptr[reps + 1] - paths.closed[reps] - paths.ptr[reps]
-        rows = np.repeat(np.arange(len(reps)), count)
-        index = np.repeat(paths.ptr[reps] - (np.cumsum(count) - count), count) + np.arange(int(count.sum()))
-        return rows, index
+        return unique_crossings(self.paths.ptr, self.paths.closed, reps)
 
     def _cut_components(self, reps: np.ndarray, rows: np.ndarray, index: np.ndarray) -> np.ndarray:
         """(k, n) bool: each ring's side of every vertex, by the connected components of the
@@ -579,11 +581,16 @@ def holdable_winding(winding: np.ndarray, paths, non_separating: np.ndarray, min
     """W under the holdable rule (module doc): a closed ring keeps 2 pi if it winds round Z
     or is a non-separating ring at least ``min_ring`` long (object units), else its swept
     angle; open paths keep ``winding``. (n,) float64."""
-    winds = paths.swept >= TWO_PI - WIND_TOL
+    winds = winds_round(paths.swept)
     handle = non_separating & (paths.perimeter >= min_ring)
     out = np.asarray(winding, dtype=np.float64).copy()
     out[paths.closed] = np.where((winds | handle)[paths.closed], TWO_PI, paths.swept[paths.closed])
     return out
+
+
+def winds_round(swept: np.ndarray) -> np.ndarray:
+    """Closed loops that wind round Z: swept angle (k,) float64 >= 2 pi - WIND_TOL; (k,) bool."""
+    return swept >= TWO_PI - WIND_TOL
 
 
 def bends_toward_hand(vertices: np.ndarray, centres: np.ndarray, normals: np.ndarray) -> np.ndarray:

@@ -58,20 +58,16 @@ computed only for the candidates that can win.
 from __future__ import annotations
 
 from numbers import Integral, Real
+from typing import NamedTuple
 
 import numpy as np
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
 
 from geocage.scores import ranking as rankings
-from geocage.scores.geodesic import (
-    DIST_RTOL, ball_moments, distance_balls, edge_distances, heat_distances, hop_balls, mesh_graph,
-    principal_axes,
-)
-from geocage.scores.winding import face_twins, plane_frames, winding_paths
-from geocage.scores.curvature import edge_face_counts
-from geocage.scores.curvature import gauss_curvature
-
+from geocage.scores.curvature import edge_face_counts, gauss_curvature
+from geocage.scores.geodesic import (DIST_RTOL, MeshGraph, ball_moments, distance_balls, edge_distances,
+                                     face_components, heat_distances, hop_balls, mesh_graph, principal_axes)
+from geocage.scores.winding import face_twins, plane_frames, unique_crossings, winding_paths
 
 GEODESICS = ("hops", "edges", "heat")
 WINDINGS = ("endpoints", "swept")
@@ -144,13 +140,6 @@ def clean_faces(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, int]:
 
 
 # ----------------------------------------------------------------------------- per-vertex geometry
-
-
-def face_components(faces: np.ndarray, n: int) -> tuple[int, np.ndarray]:
-    """Connected components of the vertices through faces: count and (n,) labels."""
-    rows = np.concatenate([faces[:, 0], faces[:, 0]])
-    cols = np.concatenate([faces[:, 1], faces[:, 2]])
-    return connected_components(csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n)), directed=False)
 
 
 def outward_normals(vertices: np.ndarray, faces: np.ndarray, boundary: np.ndarray,
@@ -410,6 +399,64 @@ def score_mesh(vertices, faces, radius, geodesic: str = "hops", winding: str = "
     """
     vertices, faces, radius = check_inputs(vertices, faces, radius, geodesic, winding, hop_distance, ranking,
                                            min_ring_edges, slip_cone)
+    surface = _surface(vertices, faces)
+    graph, faces, curvature = surface.graph, surface.faces, surface.curvature
+    heat = heat_distances(vertices, faces) if geodesic == "heat" else None
+    balls, max_hops = _balls(graph, vertices, faces, radius, geodesic, hop_distance, heat)
+    sizes, sphere, centres, axes_cov = ball_moments(balls, vertices, curvature)
+    axes = principal_axes(axes_cov)
+    paths, edge_faces, inconsistent = _paths(vertices, faces, balls, graph, centres, axes)
+    chosen = paths.endpoints if winding == "endpoints" else paths.swept
+    final, non_separating, parity = _ranked_winding(chosen, paths, surface, edge_faces, ranking, min_ring_edges)
+    margins = rankings.SlipMargins(vertices, graph.edges, surface.components[1], centres, axes, paths, non_separating,
+                                   plane_frames(axes), parity, slip_cone=slip_cone)
+    half_score = _half_radius_score(graph, vertices, faces, radius, geodesic, hop_distance, heat, curvature)
+    return ScoreResult(
+        vertices=vertices, faces=faces, face_index=surface.face_index, radius=radius, geodesic=geodesic,
+        winding_method=winding, hop_distance=hop_distance, ranking=ranking, mean_edge_length=surface.mean_edge,
+        gauss_curvature=curvature, boundary=surface.boundary, normals=surface.normals, ball_sizes=sizes,
+        sphere_score=sphere, centres=centres, axes=axes, winding=final, winding_endpoints=paths.endpoints,
+        winding_swept=paths.swept, winding_paper=paths.paper, closed_non_separating=non_separating,
+        concave=surface.concave, bends_toward_hand=rankings.bends_toward_hand(vertices, centres, surface.normals),
+        max_hops=max_hops, inconsistent_edges=inconsistent, dropped_faces=surface.dropped,
+        balls=balls, paths=paths, half_score=half_score, margins=margins)
+
+
+class _Surface(NamedTuple):
+    """The cleaned mesh and its per-vertex geometry (n vertices, m faces kept).
+
+    Attributes
+    ----------
+    faces : (m, 3) int64
+    face_index : (m,) int64, their rows in the input faces.
+    dropped : dict, counts of ``degenerate`` and ``duplicate`` faces dropped.
+    graph : MeshGraph
+    mean_edge : float, > 0.
+    curvature : (n,) float64, K(v).
+    boundary : (n,) bool
+    components : (int, (n,) int32), what :func:`face_components` returns.
+    normals : (n, 3) float64, outward unit vertex normals.
+    concave : (n,) bool
+    """
+
+    faces: np.ndarray
+    face_index: np.ndarray
+    dropped: dict
+    graph: MeshGraph
+    mean_edge: float
+    curvature: np.ndarray
+    boundary: np.ndarray
+    components: tuple
+    normals: np.ndarray
+    concave: np.ndarray
+
+
+def _surface(vertices: np.ndarray, faces: np.ndarray) -> _Surface:
+    """Clean the faces and compute the geometry every ball shares.
+
+    vertices : (n, 3) float64 ; faces : (m, 3) int64, checked by :func:`check_inputs`.
+    Raises ValueError when no proper face is left or all vertices coincide.
+    """
     faces, face_index, n_degenerate, n_duplicate = clean_faces(faces)
     if len(faces) == 0:
         raise ValueError("faces must contain at least one triangle with three distinct vertices, got none")
@@ -417,37 +464,57 @@ def score_mesh(vertices, faces, radius, geodesic: str = "hops", winding: str = "
     mean_edge = graph.mean_edge_length
     if not mean_edge > 0:
         raise ValueError("faces must span a surface, got a mean edge length of 0 (all vertices coincide)")
-    n = len(vertices)
     curvature, boundary = gauss_curvature(vertices, faces)
-    components = face_components(faces, n)
+    components = face_components(faces, len(vertices))
     normals = outward_normals(vertices, faces, boundary, components)
     concave = concave_centres(vertices, graph.edges, normals, mean_edge)
-    heat = heat_distances(vertices, faces) if geodesic == "heat" else None
-    balls, max_hops = _balls(graph, vertices, faces, radius, geodesic, hop_distance, heat)
-    sizes, sphere, centres, axes_cov = ball_moments(balls, vertices, curvature)
-    axes = principal_axes(axes_cov)
+    return _Surface(faces=faces, face_index=face_index,
+                    dropped={"degenerate": n_degenerate, "duplicate": n_duplicate}, graph=graph,
+                    mean_edge=mean_edge, curvature=curvature, boundary=boundary, components=components,
+                    normals=normals, concave=concave)
+
+
+def _paths(vertices, faces, balls, graph, centres, axes):
+    """The winding paths of every ball, with the mesh's edge-face counts.
+
+    vertices : (n, 3) float64 ; faces : (m, 3) int64 ; centres, axes : (n, 3) float64.
+    Returns the :class:`~geocage.scores.winding.WindingPaths`, the number of faces on
+    each unique edge (e,) int64 and the count of inconsistently oriented edges (int).
+    """
+    n = len(vertices)
     twins, slots = face_twins(faces, n)
     _, edge_faces = edge_face_counts(faces, n)
     inconsistent = int((edge_faces == 2).sum() - (twins >= 0).sum() // 2)
     paths = winding_paths(vertices, faces, twins, slots, balls, graph.neighbours, centres, axes)
-    chosen = paths.endpoints if winding == "endpoints" else paths.swept
+    return paths, edge_faces, inconsistent
 
+
+def _ranked_winding(chosen, paths, surface: _Surface, edge_faces, ranking, min_ring_edges):
+    """The W the S^1 ranking uses, and what the holdable rule found on the way.
+
+    chosen : (n,) float64, the ``winding`` method's angle ; edge_faces : (e,) int64.
+    Returns W (n,) float64 (``chosen`` itself under ``ranking="paper"``), the closed rings
+    that do not separate their surface (n,) bool, and the CutParity (None if not built).
+    """
+    n = len(chosen)
     non_separating = np.zeros(n, dtype=bool)
     parity = None
-    if ranking == "holdable":
-        min_ring = min_ring_edges * mean_edge
-        if paths.closed.any():
-            parity = rankings.CutParity(n, faces, graph.edges, components[1], edge_faces)
-            if parity.valid and parity.generators:
-                # every closed ring: the rule needs it for rings not round Z, the slip margin for the others
-                use = np.repeat(paths.closed, np.diff(paths.ptr))
-                use[paths.ptr[1:][paths.closed] - 1] = False  # a loop's repeated last crossing
-                non_separating = parity.non_separating(paths.ptr, paths.edge_u, paths.edge_w, use)
-        final = rankings.holdable_winding(chosen, paths, non_separating, min_ring)
-    else:
-        final = chosen
-    margins = rankings.SlipMargins(vertices, graph.edges, components[1], centres, axes, paths, non_separating,
-                                   plane_frames(axes), parity, slip_cone=slip_cone)
+    if ranking != "holdable":
+        return chosen, non_separating, parity
+    min_ring = min_ring_edges * surface.mean_edge
+    if paths.closed.any():
+        parity = rankings.CutParity(n, surface.faces, surface.graph.edges, surface.components[1], edge_faces)
+        if parity.valid and parity.generators:
+            # every closed ring: the rule needs it for rings not round Z, the slip margin for the others
+            use = np.zeros(len(paths.edge_u), dtype=bool)
+            use[unique_crossings(paths.ptr, paths.closed, np.nonzero(paths.closed)[0])[1]] = True
+            non_separating = parity.non_separating(paths.ptr, paths.edge_u, paths.edge_w, use)
+    return rankings.holdable_winding(chosen, paths, non_separating, min_ring), non_separating, parity
+
+
+def _half_radius_score(graph, vertices, faces, radius, geodesic, hop_distance, heat, curvature):
+    """S of every ball of radius r / 2, computed on first call and kept: a callable
+    () -> (n,) float64 (the holdable S^2 tie-break)."""
     half = {}
 
     def half_score() -> np.ndarray:
@@ -456,15 +523,7 @@ def score_mesh(vertices, faces, radius, geodesic: str = "hops", winding: str = "
             half["S"] = ball_moments(half_balls, vertices, curvature)[1]
         return half["S"]
 
-    return ScoreResult(
-        vertices=vertices, faces=faces, face_index=face_index, radius=radius, geodesic=geodesic,
-        winding_method=winding, hop_distance=hop_distance, ranking=ranking, mean_edge_length=mean_edge,
-        gauss_curvature=curvature, boundary=boundary, normals=normals, ball_sizes=sizes, sphere_score=sphere,
-        centres=centres, axes=axes, winding=final, winding_endpoints=paths.endpoints, winding_swept=paths.swept,
-        winding_paper=paths.paper, closed_non_separating=non_separating, concave=concave,
-        bends_toward_hand=rankings.bends_toward_hand(vertices, centres, normals), max_hops=max_hops,
-        inconsistent_edges=inconsistent, dropped_faces={"degenerate": n_degenerate, "duplicate": n_duplicate},
-        balls=balls, paths=paths, half_score=half_score, margins=margins)
+    return half_score
 
 
 def best_centres(result: ScoreResult) -> tuple[int, int]:
@@ -475,5 +534,6 @@ def best_centres(result: ScoreResult) -> tuple[int, int]:
     return int(sphere[0]), int(result.best_circle(1)[0])
 
 
-def _finite_or_none(value: float):
+def finite_or_none(value: float) -> float | None:
+    """``value`` as a Python float, or None when it is not finite (for JSON)."""
     return float(value) if np.isfinite(value) else None

@@ -52,6 +52,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
@@ -167,9 +168,22 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
 
 
 def _ranges(start: np.ndarray, count: np.ndarray) -> np.ndarray:
-    """Concatenation of arange(start[i], start[i] + count[i])."""
+    """Concatenation of arange(start[i], start[i] + count[i]); start, count (k,) int64 ->
+    (count.sum(),) int64."""
     offset = np.cumsum(count) - count
     return np.repeat(start - offset, count) + np.arange(int(count.sum()))
+
+
+def unique_crossings(ptr: np.ndarray, closed: np.ndarray, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The crossing points of the paths of centres (k,) int64, each once (a closed loop's
+    repeated last one left out), as in :meth:`WindingPaths.crossings`.
+
+    ptr : (n + 1,) int64 and closed : (n,) bool of a :class:`WindingPaths`. Returns the
+    position in ``centres`` of each point's centre (t,) int64 and its row (t,) int64, in
+    path order.
+    """
+    count = ptr[centres + 1] - closed[centres] - ptr[centres]
+    return np.repeat(np.arange(len(centres)), count), _ranges(ptr[centres], count)
 
 
 class _VertexFaces:
@@ -185,6 +199,12 @@ class _VertexFaces:
         return np.repeat(centre, count), self.face[_ranges(self.first[vertex], count)]
 
 
+def _straddles(positive: np.ndarray) -> np.ndarray:
+    """Faces whose corners are not all on one side of the plane: (k, 3) bool (corner
+    height >= 0) -> (k,) bool."""
+    return positive.any(axis=1) & ~positive.all(axis=1)
+
+
 def _crossing_faces_at(centre, vertex, faces, around, balls, planes):
     """Lowest-index crossing face (submesh face with vertices on both sides of the
     plane) at each (centre, vertex) pair; (k,) int64, len(faces) where there is none."""
@@ -193,7 +213,7 @@ def _crossing_faces_at(centre, vertex, faces, around, balls, planes):
     corner = faces[face].ravel()
     inside = balls.contains_pairs(who, corner).reshape(-1, 3).all(axis=1)
     positive = (planes(who, corner) >= 0).reshape(-1, 3)
-    crossing = inside & positive.any(axis=1) & ~positive.all(axis=1)
+    crossing = inside & _straddles(positive)
     best = np.full(len(centre), len(faces))
     np.minimum.at(best, pair[crossing], face[crossing])
     return best
@@ -256,8 +276,7 @@ def _nearest_crossing_faces(centre, faces, balls, vertices, planes):
     centroid = corner.mean(axis=1)
     reach = np.linalg.norm(corner - np.roll(corner, 1, axis=1), axis=2).max(axis=1) * (1 + 1e-9)
     seed = np.full(len(centre), -1, dtype=np.int64)
-    coefficients = np.stack([planes.ax[centre], planes.ay[centre], planes.az[centre], planes.offset[centre]], axis=1)
-    unique, group = np.unique(coefficients, axis=0, return_inverse=True)
+    unique, group = np.unique(planes.walker(centre), axis=0, return_inverse=True)
     group = group.ravel()
     # (plane, face) pairs near the plane, a chunk of planes at a time
     chunk = max(1, 2**21 // m)
@@ -274,7 +293,7 @@ def _nearest_crossing_faces(centre, faces, balls, vertices, planes):
     representative[group[::-1]] = centre[::-1]
     who = np.repeat(representative[pair_plane], 3)
     positive = (planes(who, faces[pair_face].ravel()) >= 0).reshape(-1, 3)
-    crossing = positive.any(axis=1) & ~positive.all(axis=1)
+    crossing = _straddles(positive)
     pair_plane, pair_face = pair_plane[crossing], pair_face[crossing]
     # every centre with every crossing face of its plane, kept where the face is in its ball
     order = np.argsort(pair_plane, kind="stable")
@@ -283,8 +302,7 @@ def _nearest_crossing_faces(centre, faces, balls, vertices, planes):
     count_of = np.searchsorted(pair_plane, np.arange(len(unique)), side="right") - start_of
     counts = count_of[group]
     j = np.repeat(np.arange(len(centre)), counts)
-    offset = np.cumsum(counts) - counts
-    face = pair_face[np.repeat(start_of[group] - offset, counts) + np.arange(int(counts.sum()))]
+    face = pair_face[_ranges(start_of[group], counts)]
     inside = balls.contains_pairs(np.repeat(centre[j], 3), faces[face].ravel()).reshape(-1, 3).all(axis=1)
     face, j = face[inside], j[inside]
     gap = ((centroid[face] - vertices[centre[j]]) ** 2).sum(axis=1)
@@ -292,6 +310,90 @@ def _nearest_crossing_faces(centre, faces, balls, vertices, planes):
     first = order[np.concatenate([[True], j[order][1:] != j[order][:-1]])] if len(order) else order
     seed[j[first]] = face[first]
     return seed
+
+
+class _SeedEdges(NamedTuple):
+    """The two crossing edges of every seed face: all exit edges (+ to -, where the seed's
+    link starts), then all entry edges (- to +, where it ends).
+
+    Attributes
+    ----------
+    p : (s,) int64
+        Centres that have a seed face.
+    who : (2 s,) int64
+        Centre of each edge (``p`` twice).
+    k : (2 s,) int64
+        Slot of the edge in the seed face (edge k runs from corner k to corner k + 1).
+    u, w : (2 s,) int64
+        The edge's ends in the face's vertex order.
+    d_u, d_w : (2 s,) float64
+        Their heights over the centre's plane.
+    """
+
+    p: np.ndarray
+    who: np.ndarray
+    k: np.ndarray
+    u: np.ndarray
+    w: np.ndarray
+    d_u: np.ndarray
+    d_w: np.ndarray
+
+
+class _Walk(NamedTuple):
+    """The crossing edges the walkers stepped across, one row per step of one walker
+    (r rows, in step order, then walker order).
+
+    Attributes
+    ----------
+    who : (r,) int64
+        The walker's centre.
+    forward : (r,) int64
+        1 for the forward walker (across entry edges), 0 for the backward one.
+    u, w : (r,) int64
+        The crossed edge's ends (u positive or negative as the link's orientation says).
+    d_u, d_w : (r,) float64
+        Their heights.
+    step : (r,) int64
+        Steps from the seed face, 0 for the first face after it.
+    """
+
+    who: np.ndarray
+    forward: np.ndarray
+    u: np.ndarray
+    w: np.ndarray
+    d_u: np.ndarray
+    d_w: np.ndarray
+    step: np.ndarray
+
+
+class _Crossings(NamedTuple):
+    """Every crossing point of every path (the walk's and the seeds'), unordered, with its
+    row in path order (t points in all).
+
+    Attributes
+    ----------
+    owner : (t,) int64
+        Centre of each crossing.
+    edge_u, edge_w : (t,) int64
+        The crossed edge.
+    d_u, d_w : (t,) float64
+        Heights of its ends.
+    place : (t,) int64
+        Row of the crossing in the path-order arrays (``ptr[owner]`` + rank in the path).
+    length : (n,) int64
+        Crossings per centre (a closed loop's repeated last one included).
+    ptr : (n + 1,) int64
+        CSR offsets of the paths, ``cumsum(length)`` after a 0.
+    """
+
+    owner: np.ndarray
+    edge_u: np.ndarray
+    edge_w: np.ndarray
+    d_u: np.ndarray
+    d_w: np.ndarray
+    place: np.ndarray
+    length: np.ndarray
+    ptr: np.ndarray
 
 
 def winding_paths(vertices, faces, twins, slots, balls, neighbours, centres, axes):
@@ -305,6 +407,24 @@ def winding_paths(vertices, faces, twins, slots, balls, neighbours, centres, axe
     n = len(vertices)
     planes = _Planes(vertices, centres, axes)
     seed = seed_faces(balls, faces, neighbours, vertices, planes)
+    edges = _seed_edges(seed, faces, planes)
+    walk, closed = _walk_chains(seed, edges, faces, twins, slots, balls, planes)
+    crossings = _path_order(walk, edges, closed, n)
+    along = _plane_coordinates(crossings, planes, centres, axes)
+    theta, path, cross_u, cross_w, plane_x, plane_y = _in_path_order(crossings, closed, along)
+    endpoints, swept, perimeter = _winding_angles(theta, plane_x, plane_y, crossings, edges.p, closed)
+    paper = _vertex_endpoint_winding(vertices, centres, axes, crossings.ptr, path)
+    return WindingPaths(endpoints=endpoints, swept=swept, paper=paper, closed=closed, perimeter=perimeter,
+                        ptr=crossings.ptr, vertex=path, edge_u=cross_u, edge_w=cross_w, plane_x=plane_x,
+                        plane_y=plane_y)
+
+
+def _seed_edges(seed: np.ndarray, faces: np.ndarray, planes: _Planes) -> _SeedEdges:
+    """The exit and entry edges of every seed face.
+
+    seed : (n,) int64, seed face per centre (-1: none); faces : (m, 3) int64.
+    Returns a :class:`_SeedEdges`.
+    """
     p = np.nonzero(seed >= 0)[0]
     corner = faces[seed[p]]
     d = planes(np.repeat(p, 3), corner.ravel()).reshape(-1, 3)
@@ -313,17 +433,27 @@ def winding_paths(vertices, faces, twins, slots, balls, neighbours, centres, axe
     rows = np.arange(len(p))
     exit_k = np.argmax(positive & ~after, axis=1)    # + to -: where the seed's link starts
     entry_k = np.argmax(~positive & after, axis=1)   # - to +: where it ends
-    # the seed's two crossing edges, then one walker per centre and direction (1 = forward)
     k = np.concatenate([exit_k, entry_k])
     both = np.concatenate([rows, rows])
     u, w = corner[both, k], corner[both, (k + 1) % 3]
     d_u, d_w = d[both, k], d[both, (k + 1) % 3]
-    who = p[both]
+    return _SeedEdges(p=p, who=p[both], k=k, u=u, w=w, d_u=d_u, d_w=d_w)
+
+
+def _walk_chains(seed, edges: _SeedEdges, faces, twins, slots, balls, planes) -> tuple[_Walk, np.ndarray]:
+    """Walk both ways from every seed face, one face per numpy step, until each chain ends
+    or its two walkers meet.
+
+    seed : (n,) int64 ; edges : the seeds' :class:`_SeedEdges` ; faces, twins, slots :
+    (m, 3) int64 (:func:`face_twins`). Returns the crossed edges (a :class:`_Walk`) and
+    closed (n,) bool, P_r(p) is a closed loop.
+    """
+    n = len(seed)
+    p, who = edges.p, edges.who
     forward = np.repeat([0, 1], len(p))
-    seed_edges = (who, u, w, d_u, d_w)
     row, col, shift = balls.membership_keys(who)
-    state = np.stack([who, seed[who], k, u, w, row, col, shift, forward], axis=1)
-    heights = np.stack([d_u, d_w], axis=1)
+    state = np.stack([who, seed[who], edges.k, edges.u, edges.w, row, col, shift, forward], axis=1)
+    heights = np.stack([edges.d_u, edges.d_w], axis=1)
     closed = np.zeros(n, dtype=bool)
     # The two walkers of a closed loop meet half way round: forward's next face is where
     # backward stands (or both want the same face, and backward yields).
@@ -360,34 +490,55 @@ def winding_paths(vertices, faces, twins, slots, balls, neighbours, centres, axe
         heights = np.stack([np.where(same, heights[:, 0], d_t), np.where(same, d_t, heights[:, 1])], axis=1)
         records.append((state[:, [0, 8, 3, 4]], heights, step))
         step += 1
+    return _walk_records(records), closed
 
-    # path order per centre: backward edges (last first), the seed's exit and entry edges, forward edges
+
+def _walk_records(records: list) -> _Walk:
+    """The walk's per-step records, (ints (k, 4) int64 [who, forward, u, w], heights (k, 2)
+    float64, step int), concatenated into a :class:`_Walk`."""
     if records:
         ints = np.concatenate([r[0] for r in records])
         hts = np.concatenate([r[1] for r in records])
         steps = np.concatenate([np.full(len(r[0]), r[2]) for r in records])
     else:
         ints, hts, steps = np.zeros((0, 4), dtype=np.int64), np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
-    r_who, r_forward = ints[:, 0], ints[:, 1] == 1
+    return _Walk(who=ints[:, 0], forward=ints[:, 1], u=ints[:, 2], w=ints[:, 3], d_u=hts[:, 0], d_w=hts[:, 1],
+                 step=steps)
+
+
+def _path_order(walk: _Walk, edges: _SeedEdges, closed: np.ndarray, n: int) -> _Crossings:
+    """Every crossing with its row in path order: per centre the backward edges (last
+    first), the seed's exit and entry edges, the forward edges; a closed loop starts at
+    its seed's exit edge and ends with it again.
+
+    closed : (n,) bool. Returns a :class:`_Crossings`.
+    """
+    r_who, r_forward = walk.who, walk.forward == 1
     n_back = np.bincount(r_who[~r_forward], minlength=n)
     length = n_back + np.bincount(r_who[r_forward], minlength=n)
-    length[p] += 2
+    length[edges.p] += 2
     ptr = np.concatenate([[0], np.cumsum(length)])
-    s_who, s_u, s_w, s_du, s_dw = seed_edges
-    owner = np.concatenate([r_who, s_who])
-    edge_u, edge_w = np.concatenate([ints[:, 2], s_u]), np.concatenate([ints[:, 3], s_w])
-    d_u, d_w = np.concatenate([hts[:, 0], s_du]), np.concatenate([hts[:, 1], s_dw])
-    place = np.concatenate([np.where(r_forward, n_back[r_who] + 2 + steps, n_back[r_who] - 1 - steps),
-                            n_back[s_who] + np.repeat([0, 1], len(p))])
+    owner = np.concatenate([r_who, edges.who])
+    edge_u, edge_w = np.concatenate([walk.u, edges.u]), np.concatenate([walk.w, edges.w])
+    d_u, d_w = np.concatenate([walk.d_u, edges.d_u]), np.concatenate([walk.d_w, edges.d_w])
+    place = np.concatenate([np.where(r_forward, n_back[r_who] + 2 + walk.step, n_back[r_who] - 1 - walk.step),
+                            n_back[edges.who] + np.repeat([0, 1], len(edges.p))])
     # a closed loop's first and last edges are the edge where its walkers met; start it at
     # the seed's exit edge instead (rotate by n_back; the last place repeats the first)
     size = length[owner]
     rotate = closed[owner] & (place < size - 1)
     place[rotate] = (place[rotate] - n_back[owner[rotate]]) % (size[rotate] - 1)
     place += ptr[owner]
+    return _Crossings(owner=owner, edge_u=edge_u, edge_w=edge_w, d_u=d_u, d_w=d_w, place=place, length=length,
+                      ptr=ptr)
 
-    # crossing point x_u + t (x_w - x_u): polar angle in its plane, and the edge's end
-    # nearer to the plane (the path vertex)
+
+def _plane_coordinates(crossings: _Crossings, planes: _Planes, centres: np.ndarray,
+                       axes: np.ndarray) -> list[np.ndarray]:
+    """Crossing points x_u + t (x_w - x_u) in their centre's plane: [x, y], two (t,) float64
+    arrays, coordinates along (e1, e2) of :func:`plane_frames`, origin Z."""
+    d_u, d_w, owner = crossings.d_u, crossings.d_w, crossings.owner
+    edge_u, edge_w = crossings.edge_u, crossings.edge_w
     gap = d_u - d_w
     t = np.clip(np.divide(d_u, gap, out=np.full_like(gap, 0.5), where=gap != 0), 0.0, 1.0)
     e1, e2 = plane_frames(axes)
@@ -396,22 +547,47 @@ def winding_paths(vertices, faces, twins, slots, balls, neighbours, centres, axe
         q = x[edge_u] + t * (x[edge_w] - x[edge_u]) - np.ascontiguousarray(centres[:, axis])[owner]
         along[0] += q * np.ascontiguousarray(e1[:, axis])[owner]
         along[1] += q * np.ascontiguousarray(e2[:, axis])[owner]
-    abs_u, abs_w = np.abs(d_u), np.abs(d_w)
-    total = int(ptr[-1])
+    return along
+
+
+def _nearer_ends(crossings: _Crossings) -> np.ndarray:
+    """Each crossed edge's end nearer to the plane (smaller |d|, lower index on a tie): the
+    path vertex; (t,) int64."""
+    abs_u, abs_w = np.abs(crossings.d_u), np.abs(crossings.d_w)
+    edge_u, edge_w = crossings.edge_u, crossings.edge_w
+    return np.where((abs_w < abs_u) | ((abs_w == abs_u) & (edge_w < edge_u)), edge_w, edge_u)
+
+
+def _in_path_order(crossings: _Crossings, closed: np.ndarray, along: list[np.ndarray]) -> tuple[np.ndarray, ...]:
+    """The crossings' polar angle theta, path vertex, crossed edge (u, w) and plane (x, y)
+    in path order, a closed loop's last row a copy of its first: six (t,) arrays, float64
+    theta, x, y and int64 vertex, u, w."""
+    total = int(crossings.ptr[-1])
+    place = crossings.place
     theta, path = np.empty(total), np.empty(total, dtype=np.int64)
     cross_u, cross_w = np.empty(total, dtype=np.int64), np.empty(total, dtype=np.int64)
     plane_x, plane_y = np.empty(total), np.empty(total)
     theta[place] = np.arctan2(along[1], along[0])
-    path[place] = np.where((abs_w < abs_u) | ((abs_w == abs_u) & (edge_w < edge_u)), edge_w, edge_u)
-    cross_u[place], cross_w[place] = edge_u, edge_w
+    path[place] = _nearer_ends(crossings)
+    cross_u[place], cross_w[place] = crossings.edge_u, crossings.edge_w
     plane_x[place], plane_y[place] = along
     loops = np.nonzero(closed)[0]
-    last, first = ptr[loops + 1] - 1, ptr[loops]
+    last, first = crossings.ptr[loops + 1] - 1, crossings.ptr[loops]
     theta[last], path[last], cross_u[last], cross_w[last], plane_x[last], plane_y[last] = (
         theta[first], path[first], cross_u[first], cross_w[first], plane_x[first], plane_y[first])
+    return theta, path, cross_u, cross_w, plane_x, plane_y
 
+
+def _winding_angles(theta, plane_x, plane_y, crossings: _Crossings, p: np.ndarray,
+                    closed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ``endpoints`` and ``swept`` winding angles and the perimeter of every path.
+
+    theta, plane_x, plane_y : (t,) float64 in path order ; p : (s,) int64, the centres
+    with a seed ; closed : (n,) bool. Returns three (n,) float64 arrays.
+    """
+    n, ptr = len(closed), crossings.ptr
     # swept: the turns between consecutive crossing points of each path
-    owner = np.repeat(np.arange(n), length)
+    owner = np.repeat(np.arange(n), crossings.length)
     link = np.nonzero(owner[1:] == owner[:-1])[0]
     sweep = np.bincount(owner[link], weights=_wrap(theta[link + 1] - theta[link]), minlength=n)
     swept = np.minimum(np.abs(sweep), TWO_PI)
@@ -419,11 +595,20 @@ def winding_paths(vertices, faces, twins, slots, balls, neighbours, centres, axe
                                                           plane_y[link + 1] - plane_y[link]), minlength=n)
     endpoints = np.full(n, np.pi)
     is_open = p[~closed[p]]
-    endpoints[is_open] = TWO_PI - np.abs(_wrap(theta[ptr[is_open + 1] - 1] - theta[ptr[is_open]]))
+    endpoints[is_open] = _endpoint_winding(theta[ptr[is_open]], theta[ptr[is_open + 1] - 1])
     endpoints[closed] = TWO_PI
-    paper = _vertex_endpoint_winding(vertices, centres, axes, ptr, path)
-    return WindingPaths(endpoints=endpoints, swept=swept, paper=paper, closed=closed, perimeter=perimeter,
-                        ptr=ptr, vertex=path, edge_u=cross_u, edge_w=cross_w, plane_x=plane_x, plane_y=plane_y)
+    return endpoints, swept, perimeter
+
+
+def _endpoint_winding(first: np.ndarray, last: np.ndarray) -> np.ndarray:
+    """2 pi - the unsigned angle between polar angles ``first`` and ``last`` (k,) float64;
+    (k,) float64 in [pi, 2 pi]."""
+    return TWO_PI - np.abs(_wrap(last - first))
+
+
+def _polar_angle(vectors: np.ndarray, e1: np.ndarray, e2: np.ndarray) -> np.ndarray:
+    """Polar angle of (k, 3) vectors projected on the planes of frames e1, e2 (k, 3); (k,) float64."""
+    return np.arctan2(np.einsum("ij,ij->i", vectors, e2), np.einsum("ij,ij->i", vectors, e1))
 
 
 def _vertex_endpoint_winding(vertices, centres, axes, ptr, path) -> np.ndarray:
@@ -445,9 +630,7 @@ def _vertex_endpoint_winding(vertices, centres, axes, ptr, path) -> np.ndarray:
     out = np.full(n, np.pi)
     if ok.any():
         e1, e2 = plane_frames(axes[ok])
-        a = vertices[first_vertex[ok]] - centres[ok]
-        b = vertices[path[last_index[ok]]] - centres[ok]
-        angle_a = np.arctan2(np.einsum("ij,ij->i", a, e2), np.einsum("ij,ij->i", a, e1))
-        angle_b = np.arctan2(np.einsum("ij,ij->i", b, e2), np.einsum("ij,ij->i", b, e1))
-        out[ok] = TWO_PI - np.abs(_wrap(angle_b - angle_a))
+        angle_a = _polar_angle(vertices[first_vertex[ok]] - centres[ok], e1, e2)
+        angle_b = _polar_angle(vertices[path[last_index[ok]]] - centres[ok], e1, e2)
+        out[ok] = _endpoint_winding(angle_a, angle_b)
     return out

@@ -319,7 +319,9 @@ class _Rollouts:
 
 
 def _ompl():
-    from ompl import base as ob, geometric as og, util as ou
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
 
     ou.setLogLevel(ou.LogLevel.LOG_NONE)
     return ob, og, ou
@@ -411,11 +413,173 @@ class _Search:
         return np.array([c for c, _ in poses]), np.array([q for _, q in poses])
 
 
+class _World(NamedTuple):
+    """The escape search's world, as :func:`_escape_world` built it."""
+
+    problem: Problem
+    body: physics.ConvexBody  # the object
+    hand: physics.HandBody  # the closed hand, as its builder placed it
+    start_clearance: float  # m, the object's signed distance to the hand at the grasp
+
+
+class _Escapes:
+    """What the search found so far: the best valid escape path, its lift bound, the first
+    path's bound, and the counts and times :func:`_certificate` reports."""
+
+    def __init__(self, problem: Problem):
+        self.problem = problem
+        self.best: tuple[tuple[np.ndarray, np.ndarray], float] | None = None  # ((positions, quaternions), lift)
+        self.first: float | None = None  # lift bound (m) of the first path accepted
+        self.found_by: str | None = None
+        self.validation_checks = 0
+        self.rollout_steps = 0
+        self.checks = 0  # states checked by the planner during the search for a first escape
+        self.search_time = self.energy_time = 0.0  # s, wall clock
+
+    def lift_of(self, path: tuple[np.ndarray, np.ndarray], ceiling: float = math.inf) -> float | None:
+        """The escape-energy bound (m) of a path (positions (N, 3) m, quaternions (N, 4) xyzw)
+        if :func:`validate_path` accepts it under ``ceiling`` (m), else None; counts the
+        states both checks spend."""
+        ok, top, count = validate_path(self.problem, *path, ceiling=ceiling)
+        self.validation_checks += count
+        if not ok:
+            return None
+        top, count = drop_lift(self.problem, *path, top)
+        self.validation_checks += count
+        return top
+
+    def accept(self, path: tuple[np.ndarray, np.ndarray]) -> bool:
+        """Keep the path as the first escape if it is valid (no ceiling)."""
+        top = self.lift_of(path)
+        if top is None:
+            return False
+        self.best, self.first = (path, top), top
+        return True
+
+
+def _checked_budget(planner: str, time_limit: float, max_checks: int | None, energy_checks: int,
+                    energy_tries: int, resolution: float) -> float:
+    """The planner's state-check budget (inf: only the time limit) after checking the options."""
+    if planner not in PLANNERS:
+        raise ValueError(f"certify.planner must be one of {PLANNERS}, got {planner!r}")
+    if not (time_limit > 0 and (max_checks is None or max_checks > 0) and energy_checks >= 0
+            and energy_tries >= 0 and 0 < resolution <= 1):
+        raise ValueError("certify: time_limit and max_checks must be > 0, energy_checks and energy_tries >= 0, "
+                         "0 < resolution <= 1")
+    return math.inf if max_checks is None else int(max_checks)
+
+
+def _escape_world(client: int, parts: Sequence[tuple[np.ndarray, np.ndarray]], builder, metres_per_unit: float, *,
+                  penetration: float, resolution: float, density: float, inset_margin: bool) -> _World:
+    """Build the object and the closed hand in ``client`` and measure the problem's sizes
+    (metres): rho, the hand's reach, delta, and the clearance at the grasp."""
+    obj = physics.create_convex_body(client, parts, metres_per_unit=metres_per_unit, density=density,
+                                     friction=1.0, inset_margin=inset_margin)
+    built = builder(client, physics.HandContext(metres_per_unit, obj.mass, 1.0))
+    start_position, start_orientation = (np.array(v, dtype=np.float64) for v in
+                                         p.getBasePositionAndOrientation(obj.body_id, physicsClientId=client))
+    points = np.concatenate([np.asarray(v, dtype=np.float64) for v, _ in parts]) * metres_per_unit
+    radius = float(np.linalg.norm(points - obj.center_of_mass, axis=1).max())  # rho
+    reference = np.asarray(built.reference_position, dtype=np.float64)
+    reach = hand_reach(client, built.body_id, reference)
+    if not math.isfinite(reach):
+        raise ValueError("the hand has a joint that is neither revolute, prismatic nor fixed: no bound on its reach")
+    delta = resolution * min(thinnest_link(client, built.body_id), radius)
+    problem = Problem(client, obj.body_id, built.body_id, start_position, start_orientation, reference,
+                      radius, reach, delta, float(penetration))
+    start_clearance = clearance(problem, start_position, start_orientation, radius=radius)
+    return _World(problem, obj, built, start_clearance)
+
+
+def _rollout_escape(world: _World, escapes: _Escapes, steps: int, acceleration: float) -> None:
+    """Push the object out along each of rollout_directions() in turn (at most ``steps``
+    steps at ``acceleration`` m/s^2) until a rollout's path is accepted; removes the hold."""
+    problem = world.problem
+    rollouts = _Rollouts(problem, np.asarray(world.hand.reference_orientation, dtype=np.float64),
+                         steps=steps, acceleration=acceleration)
+    for index, direction in enumerate(rollout_directions()):
+        path, run_steps = rollouts.run(direction)
+        escapes.rollout_steps += run_steps
+        if path is not None and escapes.accept(path):
+            escapes.found_by = f"rollout {index}"
+            break
+    p.removeConstraint(rollouts.hold, physicsClientId=problem.client)
+
+
+def _lower_lift(search: _Search, escapes: _Escapes, planner: str, checks_per_try: int, tries: int,
+                deadline: float) -> None:
+    """Bisect the escape-energy bound between 0 and the best path's lift (m): each try plans
+    under a ceiling half way, ``checks_per_try`` state checks each; a valid path found
+    lowers the bound to its own lift, a failure raises the low end to the ceiling."""
+    low_bound = 0.0
+    for _ in range(tries):
+        ceiling = 0.5 * (low_bound + escapes.best[1])
+        path = search.plan(planner, checks_per_try, deadline, ceiling)
+        top = None if path is None else escapes.lift_of(path, ceiling=ceiling)
+        if top is not None and top < escapes.best[1]:
+            escapes.best = (path, top)
+        else:
+            low_bound = ceiling
+
+
+def _search_escapes(world: _World, search: _Search, seed: int, *, planner: str, budget: float,
+                    time_limit: float, penetration: float, rollout_steps: int, rollout_acceleration: float,
+                    energy_checks: int, energy_tries: int) -> _Escapes:
+    """Seed OMPL; look for a first escape (force rollouts, then the planner with ``budget``
+    state checks) unless the grasp already penetrates the hand; then lower its lift bound
+    (:func:`_lower_lift`). ``time_limit`` (s) caps both searches."""
+    from ompl import util as ou
+
+    ou.RNG.setSeed(int(seed) % (2 ** 31 - 1) + 1)
+    escapes = _Escapes(world.problem)
+    began = time.perf_counter()
+    deadline = began + time_limit
+    if world.start_clearance >= -penetration:
+        if rollout_steps > 0:
+            _rollout_escape(world, escapes, rollout_steps, rollout_acceleration)
+        if escapes.best is None:
+            path = search.plan(planner, budget, deadline)
+            if path is not None and escapes.accept(path):
+                escapes.found_by = "planner"
+    escapes.search_time = time.perf_counter() - began
+    escapes.checks = search.checks
+    began = time.perf_counter()
+    if escapes.best is not None and energy_tries > 0 and energy_checks > 0 and escapes.best[1] > 0:
+        _lower_lift(search, escapes, planner, energy_checks // energy_tries, energy_tries, deadline)
+    escapes.energy_time = time.perf_counter() - began
+    return escapes
+
+
+def _certificate(world: _World, escapes: _Escapes, timed_out: bool, metres_per_unit: float) -> dict:
+    """certify_grasp's result dict (JSON-serialisable; keys in its docstring)."""
+    problem, obj = world.problem, world.body
+    local = {"center_of_mass": obj.center_of_mass.tolist(), "principal_axes": obj.principal_axes.tolist()}
+    result = {"outcome": OUTCOMES[0] if escapes.best else OUTCOMES[1], "found_by": escapes.found_by,
+              "timed_out": bool(timed_out),
+              "rollout_steps": int(escapes.rollout_steps), "checks": int(escapes.checks),
+              "validation_checks": int(escapes.validation_checks), "delta": float(problem.delta),
+              "reach": float(problem.reach), "object_radius": problem.radius,
+              "start_clearance": float(world.start_clearance),
+              "search_time": escapes.search_time, "energy_time": escapes.energy_time,
+              "object_inertial_frame": local,
+              "start": {"position": problem.start_position.tolist(),
+                        "quaternion": problem.start_orientation.tolist()},
+              "path": None, "path_length": None, "lift": None, "lift_fraction": None, "energy_per_kg": None,
+              "first_lift": None}
+    if escapes.best is not None:
+        (positions, quaternions), top = escapes.best
+        top = 0.0 if top < 1e-12 else top  # rounding of c_z - c_z(start) along a level path
+        result.update(path={"positions": positions.tolist(), "quaternions": quaternions.tolist()},
+                      path_length=float(np.linalg.norm(np.diff(positions, axis=0), axis=1).sum()),
+                      lift=float(top), lift_fraction=float(top / (2.0 * metres_per_unit)),
+                      energy_per_kg=float(top * 9.81), first_lift=float(escapes.first))
+    return result
+
+
 def certify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_per_unit: float, seed: int, *,
                   max_checks: int | None = 10000, time_limit: float = 10.0, planner: str = "RRTConnect",
                   penetration: float = 0.001, resolution: float = 0.5, energy_checks: int = 4000,
-                  energy_tries: int = 4,
-                  bounds_factor: float = 1.25, goal_factor: float = 1.05, goal_states: int = 16,
+                  energy_tries: int = 4, bounds_factor: float = 1.25, goal_factor: float = 1.05, goal_states: int = 16,
                   rollout_steps: int = 240, rollout_acceleration: float = 9.81,
                   inset_margin: bool = True, density: float = 1000.0) -> dict:
     """Search for a path that takes the object out of the fixed, closed hand (module doc).
@@ -439,17 +603,13 @@ def certify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_p
         (``timed_out``) depends on the machine's speed.
     planner : str
         One of PLANNERS (OMPL geometric planners).
-    penetration : float
-        Allowed penetration depth, m.
-    resolution : float
-        delta as a fraction of the thinnest hand link.
+    penetration, resolution : float
+        Allowed penetration depth, m; delta as a fraction of the thinnest hand link.
     energy_checks, energy_tries : int
         State checks, shared equally by the bisection tries, for lowering the escape-energy
         bound after an escape.
-    bounds_factor, goal_factor : float
-        State bounds and goal sphere as multiples of R = reach + rho.
-    goal_states : int
-        Goal poses given to the planner.
+    bounds_factor, goal_factor, goal_states : float, float, int
+        State bounds and goal sphere as multiples of R = reach + rho; goal poses given to the planner.
     rollout_steps, rollout_acceleration : int, float
         Before planning, force rollouts (class _Rollouts) along each of rollout_directions(),
         at most this many steps of 1/240 s each at this acceleration (m/s^2); 0 steps: none.
@@ -473,105 +633,19 @@ def certify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_p
         the object frame, metres: for :func:`object_frames`), ``search_time`` and
         ``energy_time`` (s, wall clock: for meta.json, not for artefacts).
     """
-    if planner not in PLANNERS:
-        raise ValueError(f"certify.planner must be one of {PLANNERS}, got {planner!r}")
-    if not (time_limit > 0 and (max_checks is None or max_checks > 0) and energy_checks >= 0
-            and energy_tries >= 0 and 0 < resolution <= 1):
-        raise ValueError("certify: time_limit and max_checks must be > 0, energy_checks and energy_tries >= 0, "
-                         "0 < resolution <= 1")
-    budget = math.inf if max_checks is None else int(max_checks)
+    budget = _checked_budget(planner, time_limit, max_checks, energy_checks, energy_tries, resolution)
     builder = as_hand_builder(hand, 10.0)
     # Bullet keeps contact points within 0.02 object units, as in the shake test (its fixed
     # 0.02 m would be 0.4 units at scale 1: thousands of idle pairs in a closed net)
     with physics.simulation(gravity=0.0, contact_breaking_threshold=0.02 * metres_per_unit) as client:
-        obj = physics.create_convex_body(client, parts, metres_per_unit=metres_per_unit, density=density,
-                                         friction=1.0, inset_margin=inset_margin)
-        built = builder(client, physics.HandContext(metres_per_unit, obj.mass, 1.0))
-        start_position, start_orientation = (np.array(v, dtype=np.float64) for v in
-                                             p.getBasePositionAndOrientation(obj.body_id, physicsClientId=client))
-        points = np.concatenate([np.asarray(v, dtype=np.float64) for v, _ in parts]) * metres_per_unit
-        radius = float(np.linalg.norm(points - obj.center_of_mass, axis=1).max())  # rho
-        reference = np.asarray(built.reference_position, dtype=np.float64)
-        reach = hand_reach(client, built.body_id, reference)
-        if not math.isfinite(reach):
-            raise ValueError("the hand has a joint that is neither revolute, prismatic nor fixed: no bound on its reach")
-        delta = resolution * min(thinnest_link(client, built.body_id), radius)
-        problem = Problem(client, obj.body_id, built.body_id, start_position, start_orientation, reference,
-                          radius, reach, delta, float(penetration))
-        start_clearance = clearance(problem, start_position, start_orientation, radius=radius)
-        search = _Search(problem, seed, bounds_factor=bounds_factor, goal_factor=goal_factor,
+        world = _escape_world(client, parts, builder, metres_per_unit, penetration=penetration,
+                              resolution=resolution, density=density, inset_margin=inset_margin)
+        search = _Search(world.problem, seed, bounds_factor=bounds_factor, goal_factor=goal_factor,
                          goal_states=goal_states)
-        from ompl import util as ou
-
-        ou.RNG.setSeed(int(seed) % (2 ** 31 - 1) + 1)
-        began = time.perf_counter()
-        deadline = began + time_limit
-        found, validation_checks, first, found_by, rollout_steps_run = None, 0, None, None, 0
-
-        def accept(path) -> bool:
-            nonlocal found, first, validation_checks
-            ok, top, count = validate_path(problem, *path)
-            validation_checks += count
-            if ok:
-                top, count = drop_lift(problem, *path, top)
-                validation_checks += count
-                found, first = (path, top), top
-            return ok
-
-        if start_clearance >= -penetration:
-            if rollout_steps > 0:
-                rollouts = _Rollouts(problem, np.asarray(built.reference_orientation, dtype=np.float64),
-                                     steps=rollout_steps, acceleration=rollout_acceleration)
-                for index, direction in enumerate(rollout_directions()):
-                    path, steps = rollouts.run(direction)
-                    rollout_steps_run += steps
-                    if path is not None and accept(path):
-                        found_by = f"rollout {index}"
-                        break
-                p.removeConstraint(rollouts.hold, physicsClientId=client)
-            if found is None:
-                path = search.plan(planner, budget, deadline)
-                if path is not None and accept(path):
-                    found_by = "planner"
-        search_time = time.perf_counter() - began
-        checks = search.checks
-        began = time.perf_counter()
-        if found is not None and energy_tries > 0 and energy_checks > 0 and found[1] > 0:
-            low_bound = 0.0
-            for _ in range(energy_tries):
-                ceiling = 0.5 * (low_bound + found[1])
-                path = search.plan(planner, energy_checks // energy_tries, deadline, ceiling)
-                ok = False
-                if path is not None:
-                    ok, top, count = validate_path(problem, *path, ceiling=ceiling)
-                    validation_checks += count
-                    if ok:
-                        top, count = drop_lift(problem, *path, top)
-                        validation_checks += count
-                if ok and top < found[1]:
-                    found = (path, top)
-                else:
-                    low_bound = ceiling
-        energy_time = time.perf_counter() - began
-        local = {"center_of_mass": obj.center_of_mass.tolist(), "principal_axes": obj.principal_axes.tolist()}
-    result = {"outcome": OUTCOMES[0] if found else OUTCOMES[1], "found_by": found_by,
-              "timed_out": bool(search.timed_out),
-              "rollout_steps": int(rollout_steps_run), "checks": int(checks),
-              "validation_checks": int(validation_checks), "delta": float(delta), "reach": float(reach),
-              "object_radius": radius, "start_clearance": float(start_clearance),
-              "search_time": search_time, "energy_time": energy_time,
-              "object_inertial_frame": local,
-              "start": {"position": start_position.tolist(), "quaternion": start_orientation.tolist()},
-              "path": None, "path_length": None, "lift": None, "lift_fraction": None, "energy_per_kg": None,
-              "first_lift": None}
-    if found is not None:
-        (positions, quaternions), top = found
-        top = 0.0 if top < 1e-12 else top  # rounding of c_z - c_z(start) along a level path
-        result.update(path={"positions": positions.tolist(), "quaternions": quaternions.tolist()},
-                      path_length=float(np.linalg.norm(np.diff(positions, axis=0), axis=1).sum()),
-                      lift=float(top), lift_fraction=float(top / (2.0 * metres_per_unit)),
-                      energy_per_kg=float(top * 9.81), first_lift=float(first))
-    return result
+        escapes = _search_escapes(world, search, seed, planner=planner, budget=budget, time_limit=time_limit,
+                                  penetration=penetration, rollout_steps=rollout_steps, energy_tries=energy_tries,
+                                  rollout_acceleration=rollout_acceleration, energy_checks=energy_checks)
+    return _certificate(world, escapes, search.timed_out, metres_per_unit)
 
 
 # ------------------------------------------------------------------------- drawing

@@ -4,11 +4,12 @@ poses along a simulation for the recordings.
 """
 
 from __future__ import annotations
-from geocage.sim import physics
-from geocage.sim import tracing
-from geocage.sim.physics import HandBuilder
+
 import numpy as np
 import pybullet as p
+
+from geocage.sim import physics, tracing
+from geocage.sim.physics import HandBuilder
 
 
 def hand_reach(client: int, body: int, centre: np.ndarray) -> float:
@@ -23,7 +24,7 @@ def hand_reach(client: int, body: int, centre: np.ndarray) -> float:
     bounding box (which holds its collision geometry and margin)."""
     centre = np.asarray(centre, dtype=np.float64)
     base_low, base_high = p.getAABB(body, -1, physicsClientId=client)
-    reach = _corner_distance(base_low, base_high, centre)
+    reach = corner_distance(base_low, base_high, centre)
     origin_reach: dict[int, float] = {}
     origins: dict[int, np.ndarray] = {-1: centre}
     for link in range(p.getNumJoints(body, physicsClientId=client)):
@@ -42,7 +43,7 @@ def hand_reach(client: int, body: int, centre: np.ndarray) -> float:
         origin_reach[link] = (origin_reach.get(parent, 0.0) + float(np.linalg.norm(origin - origins[parent]))
                               + travel)
         low, high = p.getAABB(body, link, physicsClientId=client)
-        reach = max(reach, origin_reach[link] + _corner_distance(low, high, origin))
+        reach = max(reach, origin_reach[link] + corner_distance(low, high, origin))
     return float(reach)
 
 
@@ -108,6 +109,6 @@ class HandSampler:
                 "shapes": self.link_shapes}
 
 
-def _corner_distance(low, high, point: np.ndarray) -> float:
+def corner_distance(low, high, point: np.ndarray) -> float:
     corners = np.array(np.meshgrid(*zip(low, high))).reshape(3, -1).T
     return float(np.linalg.norm(corners - point, axis=1).max())

@@ -38,7 +38,7 @@ import numpy as np
 import pybullet as p
 from scipy.spatial.transform import Rotation
 
-from geocage.workflow.cache import array_digest
+from geocage.digest import array_digest
 
 # PyBullet's own collision margin for convex hulls built from mesh files (metres).
 # It is added around every hull, so the object is this much "fatter" in simulation.

@@ -52,6 +52,16 @@ PyBullet inflates convex hulls by a fixed 1 mm margin (0.02 object units at scal
 so the hulls are inset by it first; and its fixed 2 cm contact breaking threshold
 (0.4 object units at scale 1, enough to hand the solver every sphere of a net at
 every step) is replaced by ``contact_breaking_threshold`` object units.
+
+Timeline (``verify_grasp(..., record=True)``): numpy arrays over T = steps + 1 states (the
+first is the start): ``time`` (T,), ``hand_position`` (T, 3), ``hand_quaternion`` (T, 4),
+``object_position`` (T, 3), ``object_quaternion`` (T, 4), ``contact`` (T,) bool,
+``distance`` (T,) m (the nearest hand-object contact point Bullet keeps, NaN beyond its
+contact breaking threshold); ``hand_samples`` (None without an articulated hand):
+``steps`` (S,) state indices, ``link_names`` (L,), ``link_position`` (S, L, 3),
+``link_quaternion`` (S, L, 4) of the URDF link frames (the base first), ``joint_names``
+(J,), ``joint_angles`` (S, J) rad, ``shapes``: the visual shapes per link. The hand's
+links are read-only queries at every ``record_every``-th state, the start and the last.
 """
 
 from __future__ import annotations
@@ -64,11 +74,8 @@ import pybullet as p
 from scipy.spatial.transform import Rotation
 
 from geocage.sim import physics
+from geocage.sim.hand import HandSampler, corner_distance, as_hand_builder, hand_reach
 from geocage.sim.physics import ConvexBody, HandBuilder, HandContext
-from geocage.sim.hand import HandSampler
-from geocage.sim.hand import _corner_distance
-from geocage.sim.hand import as_hand_builder
-from geocage.sim.hand import hand_reach
 
 STOP_MODES = ("decided", "end")
 RECORD_EVERY = 10  # with record=True, a hand's links are sampled at every this many steps
@@ -141,7 +148,7 @@ def build_scene(client: int, parts: Sequence[tuple[np.ndarray, np.ndarray]], bui
     obj = physics.create_convex_body(client, parts, metres_per_unit=metres_per_unit,
                                      density=density, friction=friction, inset_margin=inset_margin)
     com = physics.body_pose(client, obj.body_id)[0]
-    object_radius = _corner_distance(*physics.aabb(client, obj.body_id), com)
+    object_radius = corner_distance(*physics.aabb(client, obj.body_id), com)
     if builder is not None:
         built = builder(client, HandContext(metres_per_unit, obj.mass, friction))
         hand = built.body_id
@@ -178,15 +185,14 @@ def _pose_list(position: np.ndarray, orientation: np.ndarray) -> dict:
     return {"position": [float(x) for x in position], "quaternion": [float(x) for x in orientation]}
 
 
-def verify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_per_unit: float,
-                 seed: int, *, density: float = 1000.0, friction: float = 1.0,
-                 gravity: float = 9.81, time_step: float = 1.0 / 240.0, motions: int = 10,
-                 steps_per_motion: int = 100, angle: float = np.pi / 3,
-                 angular_speed: float = np.pi, distance_threshold: float = 0.015,
+def verify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_per_unit: float, seed: int, *,
+                 density: float = 1000.0, friction: float = 1.0, gravity: float = 9.81,
+                 time_step: float = 1.0 / 240.0, motions: int = 10, steps_per_motion: int = 100,
+                 angle: float = np.pi / 3, angular_speed: float = np.pi, distance_threshold: float = 0.015,
                  floor_depth: float = 2.0, settle_steps: int = 0, hand_mass_ratio: float = 10.0,
                  max_force_factor: float = 1000.0, solver_iterations: int = 50,
-                 contact_breaking_threshold: float = 0.02, inset_margin: bool = True,
-                 stop: str = "decided", record: bool = False, record_every: int = RECORD_EVERY) -> dict:
+                 contact_breaking_threshold: float = 0.02, inset_margin: bool = True, stop: str = "decided",
+                 record: bool = False, record_every: int = RECORD_EVERY) -> dict:
     """Simulate the caging test for one grasp and report what happened.
 
     Parameters
@@ -194,79 +200,72 @@ def verify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_pe
     parts : list of ((k, 3) float, (m, 3) int)
         Convex parts of the object, object units (bounding radius 1).
     hand : None, ((n, 3) float, (n,) float) or HandBuilder
-        None for no hand; a net of spheres as (centres, radii) in object units; or a
-        callable ``builder(client, HandContext) -> HandBody`` (see geocage.sim.physics).
+        None for no hand; a net of spheres as (centres, radii) in object units; or a callable
+        ``builder(client, HandContext) -> HandBody`` (see geocage.sim.physics).
     metres_per_unit : float
-        Scale of the simulation: metres = object units * metres_per_unit
-        (``s * F_l / pi`` for scale s and finger length F_l).
+        Scale: metres = object units * metres_per_unit (``s * F_l / pi`` for scale s, finger length F_l).
     seed : int
         Seed of the motions.
-    density : float
-        Object density, kg/m^3.
-    friction : float
-        Friction coefficient of every body (PyBullet multiplies the two, 1 * 1 = 1).
-    gravity : float
-        m/s^2, along -z.
-    time_step : float
-        Simulation step, s.
-    motions, steps_per_motion : int
-        Number of random rotations and simulation steps per rotation.
-    angle : float
-        Rotation angle of one motion, rad.
-    angular_speed : float
-        Angular speed of the hand during a motion, rad/s; angle / angular_speed must
-        fit in steps_per_motion * time_step.
-    distance_threshold : float
-        The object must end within this distance of the hand, m.
-    floor_depth : float
-        Depth of the floor below the hand's reference point, m; must exceed the radius
-        the hand and the object can sweep around that point.
-    settle_steps : int
-        Steps with the hand held still before the motions.
-    hand_mass_ratio : float
-        Mass of a sphere-net hand as a multiple of the object's mass.
-    max_force_factor : float
-        The hand's constraint force limit is this times the weight of hand + object.
-    solver_iterations : int
-        PyBullet constraint-solver iterations per step.
-    contact_breaking_threshold : float
-        Object units (scaled to metres with the object): Bullet keeps contact points
-        closer than this. PyBullet's fixed 0.02 m would be 0.4 object units at scale 1.
-    inset_margin : bool
-        Inset the hulls by PyBullet's 1 mm collision margin so the simulated object
-        has the parts' true size (see geocage.sim.physics.inset_hull).
+    density, friction, gravity, time_step : float
+        Object density, kg/m^3; friction coefficient of every body (PyBullet multiplies the
+        two, 1 * 1 = 1); gravity, m/s^2, along -z; simulation step, s.
+    motions, steps_per_motion, settle_steps, solver_iterations : int
+        Random rotations, simulation steps per rotation, steps with the hand held still before
+        them; PyBullet constraint-solver iterations per step.
+    angle, angular_speed : float
+        Rotation angle of one motion, rad, and the hand's angular speed during it, rad/s;
+        angle / angular_speed must fit in steps_per_motion * time_step.
+    distance_threshold, floor_depth : float
+        The object must end within distance_threshold of the hand, m. The floor lies floor_depth
+        below the hand's reference point, m, more than the radius hand and object can sweep about it.
+    hand_mass_ratio, max_force_factor : float
+        Mass of a sphere-net hand as a multiple of the object's mass; the hand's constraint
+        force limit as a multiple of the weight of hand + object.
+    contact_breaking_threshold, inset_margin : float, bool
+        Bullet keeps contact points closer than this many object units (its fixed 0.02 m would
+        be 0.4 object units at scale 1); inset the hulls by PyBullet's 1 mm collision margin so
+        the simulated object has the parts' true size (geocage.sim.physics.inset_hull).
     stop : {"decided", "end"}
-        ``decided``: stop at the step the verdict is known (module docstring; same
-        ``passed`` as ``end``); ``end``: simulate every step.
-    record : bool
-        Also return a per-step ``timeline`` (numpy arrays, not JSON).
-    record_every : int
-        With ``record``: every this many steps (and at the start and the last step) the
-        timeline's ``hand_samples`` hold each hand link's world pose and the joint angles,
-        for drawing the hand (read-only queries).
+        ``decided``: stop at the step the verdict is known (module docstring; same ``passed``); ``end``: every step.
+    record, record_every : bool, int
+        Also return a per-step ``timeline`` (module docstring); its ``hand_samples`` hold the
+        hand's link poses and joint angles every record_every steps (and the start and last step).
 
     Returns
     -------
     dict
-        JSON-serialisable except ``timeline``: ``passed``, ``fell``, ``final_distance``
-        (m, None without a hand), ``displacement`` (m, of the object's centre of mass in
-        the hand's reference frame, start to end; None without a hand),
-        ``contact_steps``, ``steps`` (simulated), ``scheduled_steps`` (settle + motions),
-        ``decided_by`` ("floor", "reach" or "end": why the simulation stopped),
-        ``initial_distance`` (m, negative = the hand starts inside the object's hulls),
-        ``object_mass`` (kg), ``hand_mass`` (kg), ``object_pose`` and ``hand_pose`` at
-        the end (``{"position", "quaternion"}``: object frame = bounding-sphere centre and
-        object axes; hand = its reference frame), ``hand_initial_pose``, ``wall_time`` (s).
-        ``timeline`` (record=True): ``time`` (T,), ``hand_position`` (T, 3),
-        ``hand_quaternion`` (T, 4), ``object_position`` (T, 3), ``object_quaternion``
-        (T, 4), ``contact`` (T,) bool, ``distance`` (T,) m (the nearest hand-object
-        contact point Bullet keeps, NaN beyond its contact breaking threshold), for
-        T = steps + 1 states (the first is the start);
-        ``hand_samples`` (None without an articulated hand): ``steps`` (S,) state indices,
-        ``link_names`` (L,), ``link_position`` (S, L, 3), ``link_quaternion`` (S, L, 4)
-        of the URDF link frames (the base first), ``joint_names`` (J,), ``joint_angles``
-        (S, J) rad, ``shapes``: the visual shapes per link.
+        JSON-serialisable except ``timeline``: ``passed``, ``fell``, ``final_distance`` (m, None
+        without a hand), ``displacement`` (m, of the object's centre of mass in the hand's reference
+        frame, start to end; None without a hand), ``contact_steps``, ``steps`` (simulated),
+        ``scheduled_steps`` (settle + motions), ``decided_by`` ("floor", "reach" or "end": why the
+        simulation stopped), ``initial_distance`` (m, negative = the hand starts inside the object's
+        hulls), ``object_mass`` (kg), ``hand_mass`` (kg), ``object_pose`` and ``hand_pose`` at the end
+        (``{"position", "quaternion"}``: object frame = bounding-sphere centre and object axes; hand =
+        its reference frame), ``hand_initial_pose``, ``wall_time`` (s).
     """
+    _check_options(metres_per_unit, distance_threshold, floor_depth, stop)
+    started = time.perf_counter()
+    builder = as_hand_builder(hand, hand_mass_ratio)
+    schedule, _ = rotation_schedule(seed, motions=motions, steps_per_motion=steps_per_motion,
+                                    angle=angle, angular_speed=angular_speed, time_step=time_step)
+    with physics.simulation(gravity=gravity, time_step=time_step, solver_iterations=solver_iterations,
+                            contact_breaking_threshold=contact_breaking_threshold * metres_per_unit) as client:
+        scene = build_scene(client, parts, builder, metres_per_unit, density=density, friction=friction,
+                            gravity=gravity, floor_depth=floor_depth, distance_threshold=distance_threshold,
+                            max_force_factor=max_force_factor, inset_margin=inset_margin)
+        sampler = _hand_sampler(scene, record, record_every)
+        run = _shake(scene, schedule, settle_steps, gravity=gravity,
+                     touch_tolerance=1e-3 * metres_per_unit,  # "touching": within 0.1 % of the radius
+                     reach_margin=2.0 * distance_threshold, stop=stop, sampler=sampler)
+        end = _end_state(scene, run, distance_threshold)
+    result = _result(scene, run, end, distance_threshold, settle_steps + len(schedule), started)
+    if record:
+        result["timeline"] = _timeline(run, end, time_step, sampler)
+    return result
+
+
+def _check_options(metres_per_unit: float, distance_threshold: float, floor_depth: float, stop: str) -> None:
+    """Raise ValueError for a scale, threshold, floor depth or stop mode verify_grasp cannot use."""
     if metres_per_unit <= 0:
         raise ValueError(f"metres_per_unit must be > 0, got {metres_per_unit}")
     if distance_threshold < 0 or floor_depth <= 0:
@@ -274,44 +273,55 @@ def verify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_pe
                          f"got {distance_threshold}, {floor_depth}")
     if stop not in STOP_MODES:
         raise ValueError(f"stop must be one of {STOP_MODES}, got {stop!r}")
-    started = time.perf_counter()
-    builder = as_hand_builder(hand, hand_mass_ratio)
-    schedule, _ = rotation_schedule(seed, motions=motions, steps_per_motion=steps_per_motion,
-                                    angle=angle, angular_speed=angular_speed, time_step=time_step)
-    total_steps = settle_steps + len(schedule)
 
-    with physics.simulation(gravity=gravity, time_step=time_step,
-                            solver_iterations=solver_iterations,
-                            contact_breaking_threshold=contact_breaking_threshold * metres_per_unit,
-                            ) as client:
-        scene = build_scene(client, parts, builder, metres_per_unit, density=density, friction=friction,
-                            gravity=gravity, floor_depth=floor_depth, distance_threshold=distance_threshold,
-                            max_force_factor=max_force_factor, inset_margin=inset_margin)
-        articulated = scene.hand is not None and p.getNumJoints(scene.hand, physicsClientId=client) > 0
-        sampler = HandSampler(client, scene.hand, record_every) if record and articulated else None
-        run = _shake(scene, schedule, settle_steps, gravity=gravity,
-                     touch_tolerance=1e-3 * metres_per_unit,  # "touching": within 0.1 % of the radius
-                     reach_margin=2.0 * distance_threshold, stop=stop, sampler=sampler)
-        hand_poses = _reference_poses(scene, run.hand_base)
-        object_poses = _object_frame_poses(scene.obj, run.object_base)
-        end_hand = hand_poses[0][-1], hand_poses[1][-1]
-        end_object = object_poses[0][-1], object_poses[1][-1]
-        if scene.hand is not None:
-            final_distance = physics.closest_distance(client, scene.hand, scene.obj.body_id,
-                                                      max(2.0 * distance_threshold, 1e-3))
-            relative = _com_in_hand(run.object_base[[0, -1], :3], hand_poses[0][[0, -1]],
-                                    hand_poses[1][[0, -1]])
-            displacement = float(np.linalg.norm(relative[1] - relative[0]))
-        else:
-            final_distance = None
-            displacement = None
 
+def _hand_sampler(scene: Scene, record: bool, every: int) -> HandSampler | None:
+    """A sampler of the hand's links every ``every`` steps when recording an articulated hand, else None."""
+    articulated = scene.hand is not None and p.getNumJoints(scene.hand, physicsClientId=scene.client) > 0
+    return HandSampler(scene.client, scene.hand, every) if record and articulated else None
+
+
+class _End(NamedTuple):
+    """The shake test's poses over the run and its state at the end (metres)."""
+
+    hand_poses: tuple[np.ndarray, np.ndarray]  # (T, 3), (T, 4) xyzw of the hand's reference frame
+    object_poses: tuple[np.ndarray, np.ndarray]  # (T, 3), (T, 4) xyzw of the object frame
+    final_distance: float | None  # hand to object after the last step, None without a hand
+    displacement: float | None  # of the centre of mass in the hand's reference frame, start to end
+
+
+def _end_state(scene: Scene, run: "_Run", distance_threshold: float) -> _End:
+    """The reference-frame and object-frame poses of the run and, with a hand, the final
+    hand-object distance (queried up to 2 x ``distance_threshold``, at least 1 mm) and the
+    displacement; the world must still be open."""
+    hand_poses = _reference_poses(scene, run.hand_base)
+    object_poses = _object_frame_poses(scene.obj, run.object_base)
+    if scene.hand is not None:
+        final_distance = physics.closest_distance(scene.client, scene.hand, scene.obj.body_id,
+                                                  max(2.0 * distance_threshold, 1e-3))
+        relative = _com_in_hand(run.object_base[[0, -1], :3], hand_poses[0][[0, -1]],
+                                hand_poses[1][[0, -1]])
+        displacement = float(np.linalg.norm(relative[1] - relative[0]))
+    else:
+        final_distance = None
+        displacement = None
+    return _End(hand_poses, object_poses, final_distance, displacement)
+
+
+def _result(scene: Scene, run: "_Run", end: _End, distance_threshold: float, total_steps: int,
+            started: float) -> dict:
+    """verify_grasp's result without the timeline (keys in its docstring); ``started`` is
+    the time.perf_counter() the test began at."""
+    hand_poses, object_poses = end.hand_poses, end.object_poses
+    end_hand = hand_poses[0][-1], hand_poses[1][-1]
+    end_object = object_poses[0][-1], object_poses[1][-1]
+    final_distance = end.final_distance
     passed = bool(final_distance is not None and final_distance <= distance_threshold and not run.fell)
-    result = {
+    return {
         "passed": passed,
         "fell": bool(run.fell),
         "final_distance": final_distance,
-        "displacement": displacement,
+        "displacement": end.displacement,
         "initial_distance": scene.initial_distance,
         "contact_steps": int(run.contact.sum()),
         "steps": int(run.steps),
@@ -324,17 +334,19 @@ def verify_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand, metres_pe
         "hand_initial_pose": _pose_list(hand_poses[0][0], hand_poses[1][0]),
         "wall_time": time.perf_counter() - started,
     }
-    if record:
-        result["timeline"] = {
-            "time": np.arange(run.steps + 1) * time_step,
-            "hand_position": hand_poses[0], "hand_quaternion": hand_poses[1],
-            "object_position": object_poses[0], "object_quaternion": object_poses[1],
-            "contact": np.concatenate([[False], run.contact]),
-            # the nearest contact point Bullet keeps (up to its contact breaking threshold); nan beyond
-            "distance": np.concatenate([[np.nan], np.where(np.isfinite(run.gap), run.gap, np.nan)]),
-            "hand_samples": sampler.timeline() if sampler is not None else None,
-        }
-    return result
+
+
+def _timeline(run: "_Run", end: _End, time_step: float, sampler: HandSampler | None) -> dict:
+    """verify_grasp's per-step ``timeline`` (module docstring) of T = run.steps + 1 states."""
+    return {
+        "time": np.arange(run.steps + 1) * time_step,
+        "hand_position": end.hand_poses[0], "hand_quaternion": end.hand_poses[1],
+        "object_position": end.object_poses[0], "object_quaternion": end.object_poses[1],
+        "contact": np.concatenate([[False], run.contact]),
+        # the nearest contact point Bullet keeps (up to its contact breaking threshold); nan beyond
+        "distance": np.concatenate([[np.nan], np.where(np.isfinite(run.gap), run.gap, np.nan)]),
+        "hand_samples": sampler.timeline() if sampler is not None else None,
+    }
 
 
 class _Run(NamedTuple):
@@ -453,4 +465,4 @@ def _com_in_hand(com: np.ndarray, hand_position: np.ndarray, hand_orientation: n
 
 def _sweep_radius(client: int, bodies: list[int], centre: np.ndarray) -> float:
     """Largest distance from ``centre`` to a corner of the bodies' bounding boxes."""
-    return max(_corner_distance(*physics.aabb(client, body), centre) for body in bodies)
+    return max(corner_distance(*physics.aabb(client, body), centre) for body in bodies)

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
-import hashlib
 import importlib
 import importlib.metadata
 import json
@@ -30,38 +29,11 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from geocage.digest import canonical_json, sha256_bytes, sha256_file
+
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 KEY_LENGTH = 20  # hex digits of SHA-256 kept in a key: 80 bits
 META = "meta.json"
-
-
-def canonical_json(obj) -> str:
-    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
-
-
-def sha256_bytes(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
-
-
-def array_digest(*arrays, extra: object = None) -> str:
-    """Hex SHA-256 of arrays (their shapes, dtypes and bytes) and of ``repr(extra)``: a
-    key for in-memory caches of results computed from meshes."""
-    import numpy as np
-
-    digest = hashlib.sha256(repr(extra).encode())
-    for array in arrays:
-        array = np.ascontiguousarray(array)
-        digest.update(f"{array.dtype.str}{array.shape}".encode())
-        digest.update(array.tobytes())
-    return digest.hexdigest()
-
-
-def sha256_file(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def library_version(name: str) -> str:

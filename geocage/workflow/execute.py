@@ -2,16 +2,7 @@
 store with its ``meta.json`` and its index entry (what it was computed from)."""
 
 from __future__ import annotations
-from dataclasses import dataclass
-from dataclasses import field
-from geocage.reporting import recording
-from geocage.reporting.entities import entity_path
-from geocage.reporting.entities import recording_id
-from geocage.workflow.cache import Store
-from geocage.workflow.cache import library_version
-from geocage.workflow.cache import stage_libraries
-from geocage.workflow.cache import stage_sources
-from pathlib import Path
+
 import importlib
 import os
 import shutil
@@ -19,7 +10,12 @@ import socket
 import sys
 import time
 import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
 
+from geocage.reporting import recording
+from geocage.reporting.entities import entity_path, recording_id
+from geocage.workflow.cache import Store, library_version, stage_libraries, stage_sources
 
 LIBRARIES_RECORDED = ("numpy", "scipy", "trimesh", "open3d", "pymeshlab", "gpytoolbox",
                       "potpourri3d", "coacd", "pybullet", "rerun-sdk")

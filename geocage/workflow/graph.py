@@ -10,15 +10,13 @@ seed derives from the master seed and its identity.
 """
 
 from __future__ import annotations
-from geocage.workflow.cache import PROJECT_ROOT
-from geocage.workflow.cache import Task
-from geocage.workflow.cache import canonical_json
-from geocage.workflow.cache import sha256_file
-from geocage.workflow.params import Params
-from geocage.workflow.params import resolve_mesh_path
-from pathlib import Path
-import hashlib
 
+import hashlib
+from pathlib import Path
+
+from geocage.digest import canonical_json, sha256_file
+from geocage.workflow.cache import PROJECT_ROOT, Task
+from geocage.workflow.params import Params, resolve_mesh_path
 
 STAGES = ["load", "noise", "reconstruct", "remesh", "decompose", "scores", "synthesize", "verify", "certify",
           "aggregate"]

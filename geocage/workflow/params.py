@@ -17,7 +17,8 @@ from typing import Literal, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from geocage.mesh.objects import MESH_SUFFIXES, NAME_PATTERN, DiscoveryError, discover, package_root
+from geocage.mesh.objects import (MESH_SUFFIXES, NAME_PATTERN, DiscoveryError, PackageNotInstalled, discover,
+                                  resolve_path)
 
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 
@@ -303,14 +304,10 @@ def resolve_mesh_path(spec_path: str, base: Path) -> Path:
     ``pkg:pymeshlab/tests/sample_meshes/bunny.obj`` resolves inside the installed
     package ``pymeshlab``; anything else is relative to ``base`` (the params file's folder).
     """
-    if spec_path.startswith("pkg:"):
-        package, _, rel = spec_path[4:].partition("/")
-        root = package_root(package)
-        if root is None:
-            raise ParamsError(f"package {package!r} of {spec_path!r} is not installed")
-        return root / rel
-    path = Path(spec_path)
-    return path if path.is_absolute() else (base / path)
+    try:
+        return resolve_path(spec_path, base)
+    except PackageNotInstalled as error:
+        raise ParamsError(str(error)) from None
 
 
 def parse_override(text: str) -> tuple[list[str], object]:

@@ -17,7 +17,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from geocage.workflow.cache import PROJECT_ROOT, canonical_json, sha256_bytes
+from geocage.digest import canonical_json, sha256_bytes
+from geocage.workflow.cache import PROJECT_ROOT
 
 
 def cpu_model() -> str:

@@ -2,21 +2,19 @@
 object's task recordings merged into one ``.rrd`` per object with its blueprint."""
 
 from __future__ import annotations
-from geocage.reporting import recording
-from geocage.reporting import viewer
-from geocage.reporting.entities import entity_path
-from geocage.workflow.cache import PROJECT_ROOT
-from geocage.workflow.cache import Store
-from geocage.workflow.cache import Task
-from geocage.workflow.cache import canonical_json
-from pathlib import Path
+
 import concurrent.futures as cf
 import os
 import shutil
 import subprocess
 import threading
 import uuid
+from pathlib import Path
 
+from geocage.digest import canonical_json
+from geocage.reporting import recording, viewer
+from geocage.reporting.entities import entity_path
+from geocage.workflow.cache import PROJECT_ROOT, Store, Task
 
 REPORT_FILES = ("results.csv", "timings.csv", "table1.csv", "table1.tex", "table1.txt", "table1.png",
                 "table1_vs_paper.md", "success_by_scale.png", "paper_comparison.png", "certificate.md",

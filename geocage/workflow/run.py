@@ -81,6 +81,88 @@ def uncached_inputs(task: Task, known: set[str], store: Store) -> list[str]:
     return [d.name for d in task.inputs.values() if d.key not in known and store.check(d.stage, d.key) is not None]
 
 
+class _Schedule:
+    """The tasks of a run still to compute, in dependency order: a heap of ready tasks by
+    bottom level (long chains first, then graph order), how many inputs each task still
+    waits for, and the tasks that failed or are blocked."""
+
+    def __init__(self, todo: list[Task], report: RunReport, bar):
+        self.report, self.bar = report, bar
+        self.keys = {t.key for t in todo}
+        self.priority = scheduling.bottom_levels(todo)
+        self.order = {t.key: index for index, t in enumerate(todo)}
+        self.children: dict[str, list[Task]] = {t.key: [] for t in todo}  # dependants inside todo
+        self.waits: dict[str, int] = {}  # how many of its inputs each task still waits for
+        for task in todo:
+            deps = {dep.key for dep in task.inputs.values() if dep.key in self.keys}
+            self.waits[task.key] = len(deps)
+            for dep in deps:
+                self.children[dep].append(task)
+        self.ready = [self._entry(t) for t in todo if self.waits[t.key] == 0]
+        heapq.heapify(self.ready)
+        self.failed: set[str] = set()
+
+    def _entry(self, task: Task) -> tuple:
+        return -self.priority[task.key], self.order[task.key], task
+
+    def pop(self) -> Task | None:
+        """The next ready task that has not failed, or None when none is ready."""
+        while self.ready:
+            _, _, task = heapq.heappop(self.ready)
+            if task.key not in self.failed:
+                return task
+        return None
+
+    def block(self, task: Task, reason: str) -> None:
+        """Mark ``task`` and, transitively, everything that reads it as not run."""
+        stack = [(task, reason)]
+        while stack:
+            current, why = stack.pop()
+            if current.key in self.failed:
+                continue
+            self.failed.add(current.key)
+            self.report.blocked.append((current.name, why))
+            self.bar.update(1)
+            stack.extend((child, "an input task failed") for child in self.children[current.key])
+
+    def fail(self, task: Task) -> None:
+        """``task`` failed: it and everything downstream of it will not run."""
+        self.failed.add(task.key)
+        for child in self.children[task.key]:
+            self.block(child, "an input task failed")
+
+    def release(self, task: Task) -> None:
+        """``task`` is done: its dependants whose inputs are all done become ready."""
+        for child in self.children[task.key]:
+            self.waits[child.key] -= 1
+            if self.waits[child.key] == 0 and child.key not in self.failed:
+                heapq.heappush(self.ready, self._entry(child))
+
+
+def _record(report: RunReport, task: Task, result: dict, log) -> bool:
+    """Count one finished task's result in ``report`` and log its error or warnings;
+    False if it failed."""
+    if result["status"] == "failed":
+        report.failed.append((task.name, result["error"]))
+        report.tracebacks[task.name] = result.get("traceback", "")
+        log(f"error: {task.name}: {result['error']}")
+        return False
+    report.count(report.computed if result["status"] == "computed" else report.cached, task.stage)
+    for message in result.get("warnings", []):
+        report.warnings.append((task.name, message))
+        log(f"warning: {task.name}: {message}")
+    return True
+
+
+def _own_executor(jobs: int) -> cf.Executor:
+    """This process for one job, else a pool of ``jobs`` worker processes. Spawned, not
+    forked: the parent has rerun's threads running, and fork copies locks held by them."""
+    if jobs <= 1:
+        return _InlineExecutor()
+    return cf.ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
+                                  initializer=_worker_started, initargs=(os.getpid(),))
+
+
 def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None = None, jobs: int | None = 1,
               executor: cf.Executor | None = None, progress: bool = True, log=print) -> RunReport:
     """Compute every task of ``tasks`` that is not cached; return counts and failures.
@@ -100,83 +182,37 @@ def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None 
     forced = {t.key for t in todo if force_stages is not None and (not force_stages or t.stage in force_stages)}
     if jobs is None:
         jobs = scheduling.auto_jobs(todo, os.cpu_count() or 1)
-    priority = scheduling.bottom_levels(todo)
-    order = {t.key: index for index, t in enumerate(todo)}
-    # dependants inside todo, and how many of its inputs each task still waits for
-    children: dict[str, list[Task]] = {t.key: [] for t in todo}
-    waits: dict[str, int] = {}
-    for task in todo:
-        deps = {dep.key for dep in task.inputs.values() if dep.key in todo_keys}
-        waits[task.key] = len(deps)
-        for dep in deps:
-            children[dep].append(task)
-    ready = [(-priority[t.key], order[t.key], t) for t in todo if waits[t.key] == 0]
-    heapq.heapify(ready)
-    failed_keys: set[str] = set()
+    bar = _progress_bar(len(todo), progress)
+    schedule = _Schedule(todo, report, bar)
     # artefacts known whole: verified by plan() or committed in this run; only other
     # inputs (those of --only, outside the selection) need checking before a task starts
     whole = {t.key for t in tasks if t.key not in todo_keys}
     running: dict[cf.Future, Task] = {}
     own_executor = executor is None
     if executor is None:
-        # spawn, not fork: the parent has rerun's threads running, and fork copies locks held by them
-        executor = _InlineExecutor() if jobs <= 1 else cf.ProcessPoolExecutor(
-            max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
-            initializer=_worker_started, initargs=(os.getpid(),))
+        executor = _own_executor(jobs)
     limit = max(jobs, 1) if own_executor else len(todo) + 1  # a Dask cluster schedules by itself
-    bar = _progress_bar(len(todo), progress)
-
-    def block(task: Task, reason: str) -> None:
-        """Mark ``task`` and, transitively, everything that reads it as not run."""
-        stack = [(task, reason)]
-        while stack:
-            current, why = stack.pop()
-            if current.key in failed_keys:
-                continue
-            failed_keys.add(current.key)
-            report.blocked.append((current.name, why))
-            bar.update(1)
-            stack.extend((child, "an input task failed") for child in children[current.key])
-
-    def release(task: Task) -> None:
-        for child in children[task.key]:
-            waits[child.key] -= 1
-            if waits[child.key] == 0 and child.key not in failed_keys:
-                heapq.heappush(ready, (-priority[child.key], order[child.key], child))
-
     try:
-        while ready or running:
-            while ready and len(running) < limit:
-                _, _, task = heapq.heappop(ready)
-                if task.key in failed_keys:
-                    continue
+        while schedule.ready or running:
+            while len(running) < limit and (task := schedule.pop()) is not None:
                 missing = uncached_inputs(task, whole, store)
                 if missing:
-                    block(task, f"needs {', '.join(missing)}, not cached")
+                    schedule.block(task, f"needs {', '.join(missing)}, not cached")
                     continue
                 running[executor.submit(execute_safely, task.spec(store.root), task.key in forced)] = task
             if not running:
                 continue
             done, _ = cf.wait(list(running), return_when=cf.FIRST_COMPLETED)
-            for future in sorted(done, key=lambda f: order[running[f].key]):
+            for future in sorted(done, key=lambda f: schedule.order[running[f].key]):
                 task = running.pop(future)
                 result = future.result()
                 bar.update(1)
                 bar.set_postfix_str(task.name, refresh=False)
-                if result["status"] == "failed":
-                    report.failed.append((task.name, result["error"]))
-                    report.tracebacks[task.name] = result.get("traceback", "")
-                    log(f"error: {task.name}: {result['error']}")
-                    failed_keys.add(task.key)
-                    for child in children[task.key]:
-                        block(child, "an input task failed")
+                if not _record(report, task, result, log):
+                    schedule.fail(task)
                     continue
                 whole.add(task.key)
-                report.count(report.computed if result["status"] == "computed" else report.cached, task.stage)
-                for message in result.get("warnings", []):
-                    report.warnings.append((task.name, message))
-                    log(f"warning: {task.name}: {message}")
-                release(task)
+                schedule.release(task)
     except KeyboardInterrupt:  # Ctrl-C, or SIGTERM through pipeline.py's handler (Terminated)
         for future in running:
             future.cancel()

@@ -2,8 +2,8 @@
 select a part of the graph and exactly the tasks it needs."""
 
 from __future__ import annotations
-from geocage.workflow.cache import Task
 
+from geocage.workflow.cache import Task
 
 LABEL_KEYS = ("object", "sample", "scale", "hand", "cage")
 

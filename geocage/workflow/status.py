@@ -21,7 +21,8 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
-from geocage.workflow.cache import Store, Task, canonical_json, stage_libraries, stage_sources
+from geocage.digest import canonical_json
+from geocage.workflow.cache import Store, Task, stage_libraries, stage_sources
 
 NEVER = "never computed"
 
