@@ -1,6 +1,7 @@
 """The system libraries and compiled modules the project needs, checked before any work.
 
-Two checks, both run by ``make`` (``make venv``, and so ``make test`` and ``make run``):
+Three checks, run by ``make``: ``system`` and ``imports`` by ``make venv`` (and so by
+``make test`` and ``make run``), ``tex`` by ``make test`` only:
 
 ``python3 geocage/sysdeps.py system [--install]``
     Before the virtual environment exists (standard library only, any Python 3).

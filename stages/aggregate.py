@@ -1,7 +1,10 @@
-"""aggregate: every score and verify result in one tidy table, and the paper's Table I from it.
+"""aggregate: every score, verify result and certificate in one tidy table, and the paper's
+Table I from it.
 
-Outputs (copied to ``reports/`` after a complete run; the tables and plots themselves are
-made by :mod:`geocage.reporting.tables`):
+A thin runner: it reads the ``meta.json``, ``result.json`` and ``certificate.json`` of its
+input tasks; the tables and plots are made by :mod:`geocage.reporting.tables` and
+:mod:`geocage.reporting.certificates`. Outputs (copied by geocage.workflow.publish to
+``reports/`` after a complete run, to ``reports/partial/`` after any other):
 
 * ``results.csv``: one row per object, scale, sample, hand and cage type, with the best
   sphere score and winding angle of that sample and scale (multiples of pi; beside them the
@@ -9,11 +12,14 @@ made by :mod:`geocage.reporting.tables`):
   the verifier's distances, and where to look: ``verify_key`` (the artefact folder
   ``data/derived/verify/<key>/``) and ``entity`` (the task's entity path in
   ``reports/recordings/<object>.rrd``). Rows without a hand (only scores) have empty
-  hand columns. Deterministic: no wall times (those go to ``timings.csv``).
+  hand columns. Deterministic: no wall times (those go to ``timings.csv``, one row per
+  input task).
 * ``table1.csv`` / ``table1.tex`` / ``table1.txt``: the paper's layout: per object and
   scale the best curvature integral and winding value (mean and sample std, ddof = 1,
   over the K samples, in multiples of pi) and the success rate of every hand, with n and
-  a 95 % Wilson interval in the CSV; the LaTeX is a complete ``table*``.
+  a 95 % Wilson interval in the CSV; the LaTeX is a complete ``table*``. ``table1.png``:
+  that LaTeX compiled (without TeX a warning, never a failed task).
+* ``table1_vs_paper.md``: Table I cell by cell against the paper's (data/paper/table1.csv).
 * ``certificate.md`` / ``certificate.png``: shake test against caging certificate per hand
   and cage (geocage.reporting.certificates); ``results.csv`` has the certificate's columns.
 * ``success_by_scale.png`` and ``paper_comparison.png`` (a plot that cannot be drawn is
@@ -32,8 +38,6 @@ from geocage.reporting.entities import entity_path
 from geocage.reporting.tables import (LatexUnavailable, comparison_markdown, plot_paper_comparison,
                                       plot_success_by_scale, render_latex_table, results_table, table1, table1_latex,
                                       table1_text)
-
-LIBRARIES = ("pandas", "matplotlib", "scipy")
 
 
 def run(ctx) -> dict:

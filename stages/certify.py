@@ -2,7 +2,8 @@
 
 A thin runner over :func:`geocage.sim.escape.certify_grasp` (world, validity, goal, proof
 and escape-energy bound are documented there): it loads the grasp and the convex parts
-that verify reads, searches for an escape path, and stores ``certificate.json`` and the
+that verify reads, builds the closed hand (:func:`geocage.grasp.closed.hand_from_grasp`),
+searches for an escape path, and stores ``certificate.json`` (geocage.sim.records) and the
 escape (the object leaving the hand on the ``escape_step`` timeline) in the recording.
 
 ``certificate.json`` holds no wall times (they go to meta.json) and its search ends after a
@@ -16,7 +17,6 @@ import numpy as np
 
 from geocage.sim.records import result_record, write_record
 
-LIBRARIES = ("ompl", "pybullet", "numpy", "scipy")
 ESCAPE_TIMELINE = "escape_step"
 FRAMES_PER_SEGMENT = 12  # recording: states drawn per segment of the escape path
 

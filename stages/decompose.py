@@ -1,5 +1,10 @@
-"""decompose: the object as a union of convex parts for the physics engine
-(geocage.mesh.decompose), written as ``parts.npz`` and ``parts.ply``.
+"""decompose: the object as a union of convex parts for the physics engine, as ``parts.npz``
+and ``parts.ply``.
+
+A thin runner: it reads the original ``mesh.ply``, calls
+geocage.mesh.decompose.decompose_mesh (CoACD; the choices are documented there), writes
+the parts (geocage.mesh.parts) and one mesh of them all, logs each part to the
+recording, and puts how faithful the parts are (decomposition_stats) in its summary.
 """
 
 from __future__ import annotations
@@ -7,9 +12,6 @@ from __future__ import annotations
 import numpy as np
 
 from geocage.mesh.decompose import decompose_mesh, decomposition_stats
-
-# --------------------------------------------------------------------------- runner
-LIBRARIES = ("coacd", "open3d")
 
 
 def run(ctx) -> dict:

@@ -1,5 +1,10 @@
-"""load: read an object's mesh file, check and repair it (geocage.mesh.objects),
-normalise it (geocage.mesh.normalise) and write ``mesh.ply``.
+"""load: an object's mesh file, checked, repaired and normalised, as ``mesh.ply``.
+
+A thin runner: it reads and checks the file (geocage.mesh.io.load_user_mesh: welds
+duplicate vertices, drops degenerate and duplicate faces), repairs it
+(geocage.mesh.objects: orientation, holes, overlapping components), normalises it
+(geocage.mesh.normalise), warns about every repair, writes ``mesh.ply`` and logs the
+normalised mesh to the recording.
 """
 
 from __future__ import annotations
@@ -13,7 +18,9 @@ from geocage.mesh.normalise import normalise
 from geocage.mesh.objects import close_holes, join_components, repair_orientation
 from geocage.reporting import recording
 
-LIBRARIES = ("trimesh",)
+# used through trimesh (its boolean union engine), so the imports do not show it; the key
+# holds its version beside those of every library the stage's code imports
+LIBRARIES = ("manifold3d",)
 
 
 def run(ctx) -> dict:

@@ -1,4 +1,8 @@
-"""noise: the perturbed point cloud of Algorithm 1 (geocage.mesh.noise), written as ``points.ply``.
+"""noise: the perturbed point cloud of Algorithm 1, as ``points.ply``.
+
+A thin runner: it reads the original ``mesh.ply``, calls geocage.mesh.noise.noisy_points
+(the noise model is documented there), writes the points with their carried normals and
+logs the cloud to the recording.
 """
 
 from __future__ import annotations
@@ -6,8 +10,6 @@ from __future__ import annotations
 from geocage.mesh.io import read_ply, write_ply
 from geocage.mesh.noise import noisy_points
 from geocage.reporting import recording
-
-LIBRARIES = ("numpy",)
 
 
 def run(ctx) -> dict:

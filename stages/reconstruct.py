@@ -1,5 +1,8 @@
-"""reconstruct: a closed, manifold surface from the noisy point cloud (geocage.mesh.reconstruct),
-written as ``mesh.ply``.
+"""reconstruct: a closed, manifold surface from the noisy point cloud, as ``mesh.ply``.
+
+A thin runner: it reads ``points.ply`` (points and normals), calls
+geocage.mesh.reconstruct.reconstruct_surface (normals, screened Poisson, checks and
+repairs are documented there), and writes the mesh and its recording.
 """
 
 from __future__ import annotations
@@ -7,8 +10,6 @@ from __future__ import annotations
 from geocage.mesh.io import read_ply_normals, write_ply
 from geocage.mesh.reconstruct import reconstruct_surface
 from geocage.reporting import recording
-
-LIBRARIES = ("open3d", "pymeshlab")
 
 
 def run(ctx) -> dict:

@@ -1,5 +1,9 @@
-"""remesh: an almost equilateral mesh of about ``target_vertices`` vertices
-(geocage.mesh.remesh), written as ``mesh.ply``.
+"""remesh: an almost equilateral mesh of about ``target_vertices`` vertices, as ``mesh.ply``.
+
+A thin runner: it reads the reconstruction, calls geocage.mesh.remesh.isotropic_remesh,
+checks that the result is closed and manifold (and warns if the Euler characteristic
+changed), and writes the mesh, its edge-length figures (geocage.mesh.io) and its
+recording.
 """
 
 from __future__ import annotations
@@ -7,8 +11,6 @@ from __future__ import annotations
 from geocage.mesh.io import edge_length_stats, read_ply, topology, write_ply
 from geocage.mesh.remesh import RemeshError, isotropic_remesh
 from geocage.reporting import recording
-
-LIBRARIES = ("gpytoolbox", "pymeshlab")
 
 
 def run(ctx) -> dict:

@@ -1,5 +1,11 @@
 """scores: the sphere (S^2) and circle (S^1) caging scores of every geodesic ball of a
-remeshed noisy mesh (geocage.scores.scoring.score_mesh), written as ``scores.npz``.
+remeshed noisy mesh, as ``scores.npz``.
+
+A thin runner: it reads the remeshed ``mesh.ply``, calls
+geocage.scores.scoring.score_mesh at radius r = pi / s (the definitions are documented
+there, the rankings in geocage/scores/ranking.py), and writes the per-vertex scores, the
+rankings and the best balls, with the mesh coloured by S and the best balls and path in
+the recording.
 """
 
 from __future__ import annotations
@@ -8,8 +14,7 @@ import numpy as np
 
 from geocage.scores.scoring import best_centres, finite_or_none, score_mesh
 
-# The stage's cache key covers these besides this file (geocage/workflow/cache.py).
-LIBRARIES = ("numpy", "scipy", "potpourri3d", "numba")
+# The libraries whose versions the stage's cache key holds, besides its code (the import
 
 
 def run(ctx) -> dict:

@@ -1,6 +1,12 @@
 """synthesize: place the manipulator on the original object at the best ball (Algorithm 1,
-paper IV-D): the net of points (geocage.grasp.net) or an articulated hand
-(geocage.grasp.synthesis); writes ``grasp.json``.
+paper IV-D), as ``grasp.json``.
+
+A thin runner: it reads both meshes, the convex parts and the scores, carries the best
+centre from the noisy mesh to the nearest point of the original (geocage.mesh.surface),
+and places the net of points (geocage.grasp.net.place_net) or places and closes an
+articulated hand (geocage.grasp.synthesis.synthesize_hand_grasp); it writes the grasp and,
+to the recording, the ball and the net or the hand's approach and autoclose ending in the
+closed hand as verify loads it (geocage.grasp.closed).
 """
 
 from __future__ import annotations
@@ -11,9 +17,6 @@ import numpy as np
 
 from geocage.grasp.net import NET, place_net
 from geocage.mesh.surface import closest_surface_points
-
-# --------------------------------------------------------------------------- runner
-LIBRARIES = ("numpy", "scipy", "open3d", "pybullet")
 
 
 class _Inputs(NamedTuple):

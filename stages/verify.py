@@ -2,8 +2,9 @@
 
 A thin runner over :func:`geocage.sim.shake.verify_grasp` (the set-up, the motions, the
 pass / fail rule and when the simulation may stop early are documented there): it
-loads the convex parts and the grasp, runs the shake test and stores the result and
-its recording.
+loads the convex parts and the grasp, builds the closed hand
+(:func:`geocage.grasp.closed.hand_from_grasp`, with verify's motor parameters), runs the
+shake test and stores ``result.json`` (geocage.sim.records) and its recording.
 """
 
 from __future__ import annotations
@@ -12,8 +13,6 @@ import numpy as np
 
 from geocage.sim.records import result_record, write_record
 from geocage.sim.shake import RECORD_EVERY, verify_grasp
-
-LIBRARIES = ("pybullet", "numpy", "scipy")
 
 
 def hand_of(grasp: dict, params: dict):

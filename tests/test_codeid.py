@@ -53,14 +53,18 @@ def reformatted(source: str) -> str:
 
 def test_docstring_comment_and_formatting_edits_change_no_key(tree, monkeypatch):
     before = keys(monkeypatch)
-    for rel in PROJECT_MODULES:
-        path = tree / rel
-        original = path.read_text()
+    originals = {rel: (tree / rel).read_text() for rel in PROJECT_MODULES}
+    for rel, original in originals.items():  # every module at once; one by one only to name a culprit
         edited = reformatted(original)
         assert edited != original
-        path.write_text(edited)
-        assert keys(monkeypatch) == before, f"a docstring/format-only edit of {rel} changed a key"
-        path.write_text(original)
+        (tree / rel).write_text(edited)
+    if keys(monkeypatch) != before:
+        for rel, original in originals.items():
+            (tree / rel).write_text(original)
+        for rel, original in originals.items():
+            (tree / rel).write_text(reformatted(original))
+            assert keys(monkeypatch) == before, f"a docstring/format-only edit of {rel} changed a key"
+            (tree / rel).write_text(original)
 
 
 def test_a_code_edit_changes_exactly_the_keys_of_the_stages_that_import_it(tree, monkeypatch):
@@ -126,6 +130,58 @@ def test_every_module_a_stage_can_import_is_in_its_closure(stage):
     assert found - closure == set(), f"stages/{stage}.py reaches modules missing from its code identity"
     assert closure - found == set(), f"closure of stages/{stage}.py holds modules it never imports"
     assert "geocage" in closure  # every stage runs geocage/__init__.py
+
+
+def test_sources_name_data_files_only_and_their_bytes_count(tree, monkeypatch):
+    import stages.noise
+
+    before = keys(monkeypatch)
+    data = tree / "data" / "table.csv"
+    data.parent.mkdir()
+    data.write_text("a,b\n1,2\n")
+    monkeypatch.setattr(stages.noise, "SOURCES", ("data/table.csv",), raising=False)
+    with_data = keys(monkeypatch)
+    assert {stage for stage in STAGES if with_data[stage] != before[stage]} == {"noise"}
+    data.write_text("a,b\n1,3\n")
+    assert keys(monkeypatch)["noise"] != with_data["noise"]
+    monkeypatch.setattr(stages.noise, "SOURCES", ("geocage/mesh/io.py",))
+    with pytest.raises(ValueError, match="SOURCES names data files only"):
+        keys(monkeypatch)
+
+
+@pytest.mark.parametrize("stage", STAGES)
+def test_every_library_a_stage_can_import_is_in_its_key(stage):
+    """Against modulefinder again: every module outside the project and the standard
+    library that the stage's code can import belongs to a distribution whose exact
+    version the key holds."""
+    import sys
+    from importlib.metadata import packages_distributions
+
+    finder = modulefinder.ModuleFinder(path=[str(ROOT)])
+    finder.run_script(str(ROOT / "stages" / f"{stage}.py"))
+    outside = {name.split(".")[0] for name in finder.badmodules} - {"geocage", "stages", "__main__"}
+    outside = {name for name in outside if name not in sys.stdlib_module_names}
+    providers = packages_distributions()
+    libraries = cache.stage_libraries(stage)
+    assert outside, f"stages/{stage}.py imports no library?"
+    missing = {name for name in outside if not set(providers.get(name, [name])) & set(libraries)}
+    assert missing == set(), f"stages/{stage}.py reaches libraries its key does not hold: {sorted(missing)}"
+    assert all(version != "absent" for version in libraries.values())
+
+
+def test_only_sim_and_grasp_import_pybullet():
+    """geocage.sim imports PyBullet with its banner sent to standard error; every module that
+    imports pybullet is in that package or in geocage.grasp, whose package imports it first."""
+    importers = sorted(name for name in import_graph(ROOT) if name.startswith("geocage")
+                       and "pybullet" in {n.split(".")[0] for n in _third_party(name)})
+    assert importers and all(name.startswith(("geocage.sim", "geocage.grasp")) for name in importers), importers
+    assert "geocage.sim" in import_graph(ROOT)["geocage.grasp"]
+
+
+def _third_party(name: str) -> set[str]:
+    from geocage.workflow.codeid import _third_party_names, module_path
+
+    return _third_party_names(module_path(name, ROOT))
 
 
 def test_the_key_holds_the_python_minor_version(monkeypatch):

@@ -12,7 +12,7 @@ import pytest
 import trimesh
 from conftest import assert_timelines_equal
 
-from geocage.grasp.net import hand_base_pose, net_of_points
+from geocage.grasp.net import net_of_points
 from geocage.mesh.decompose import decompose_mesh, decomposition_stats
 from geocage.mesh.surface import SurfaceQuery, closest_point_on_triangles
 from geocage.sim import physics
@@ -229,20 +229,6 @@ def test_net_of_points_checks_its_input():
     with pytest.raises(ValueError, match=r"points must be \(n, 3\)"):
         net_of_points(box.vertices, box.faces, box.vertices[:, :2], sphere_radius=0.1, offset=0.2,
                       clearance=0.1)
-
-
-def test_hand_base_pose_puts_z_along_the_normal():
-    normal = np.array([1.0, 2.0, 2.0])
-    position, quaternion = hand_base_pose(np.array([0.1, 0.2, 0.3]), normal,
-                                          axis=np.array([0.0, 0.0, 1.0]), distance=0.5)
-    frame = trimesh.transformations.quaternion_matrix(np.roll(quaternion, 1))[:3, :3]
-    unit = normal / 3.0
-    assert np.abs(frame[:, 2] - unit).max() < 1e-12
-    assert abs(frame[:, 0] @ unit) < 1e-12 and frame[:, 0] @ [0, 0, 1] > 0
-    assert abs(np.linalg.det(frame) - 1) < 1e-12
-    assert np.abs(position - (np.array([0.1, 0.2, 0.3]) + 0.5 * unit)).max() < 1e-12
-    with pytest.raises(ValueError, match="parallel"):
-        hand_base_pose(np.zeros(3), normal, axis=normal)
 
 
 # ------------------------------------------------------------------------ physics

@@ -1,1 +1,4 @@
-"""Grasp synthesis: the net of points, placing a hand on the ball, approach and autoclose, the closed hand of a grasp."""
+"""Grasp synthesis: the net of points, placing a hand on the ball, approach and autoclose, and the
+closed hand of a grasp."""
+
+import geocage.sim  # noqa: F401  (PyBullet imported quietly before grasp's modules import it)

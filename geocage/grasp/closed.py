@@ -14,6 +14,7 @@ from geocage.grasp.synthesis import FINGER_MOTORS, GRAVITY, SQUEEZE_RAD, load_ha
 from geocage.hands.library import load_hand
 from geocage.hands.spec import HandSpec
 from geocage.sim import physics
+from geocage.sim.hand import HandSampler
 from geocage.sim.physics import HandBody, HandBuilder, HandContext
 
 
@@ -21,7 +22,8 @@ def articulated_hand_builder(grasp: dict, finger_length: float | None = None, *,
                              mass_ratio: float = 10.0, torque_factor: float = 10.0,
                              position_gain: float = 0.3, velocity_gain: float = 1.0,
                              spec: HandSpec | None = None) -> HandBuilder:
-    """Hand builder (geocage.sim.physics.HandBuilder) for ``geocage.sim.shake.verify_grasp``.
+    """Hand builder (geocage.sim.physics.HandBuilder) for ``geocage.sim.shake.verify_grasp`` and
+    ``geocage.sim.escape.certify_grasp``.
 
     The builder loads the hand's URDF with its palm at the grasp's base pose, resets
     every joint to its closed angle and holds it there with a POSITION_CONTROL motor
@@ -33,7 +35,8 @@ def articulated_hand_builder(grasp: dict, finger_length: float | None = None, *,
     Parameters
     ----------
     grasp : dict
-        What :func:`synthesize_hand_grasp` returned.
+        What :func:`geocage.grasp.synthesis.synthesize_hand_grasp` returned (the fields of
+        an articulated hand's ``grasp.json``).
     finger_length : float, optional
         F_l, metres; default (and must equal) the grasp's.
     motors : {"rigid", "spec", "squeeze"}
@@ -47,11 +50,11 @@ def articulated_hand_builder(grasp: dict, finger_length: float | None = None, *,
         its closed value), so a finger that touches presses on the object with up to that
         torque: a friction grasp, for the motor ablation (benchmarks/ablation_motors.py),
         never the Table I verdict.
-        In both the links weigh ``mass_ratio`` x the object in all.
+        In every mode the links weigh ``mass_ratio`` x the object in all.
     mass_ratio : float
         Hand mass / object mass.
     torque_factor : float
-        ``rigid`` only.
+        ``rigid`` and ``squeeze`` (``spec`` takes the hand file's limits).
     position_gain, velocity_gain : float
         PyBullet's position-control gains.
     spec : HandSpec, optional
@@ -161,13 +164,9 @@ def hand_from_grasp(grasp: dict, *, motors: str = "rigid", mass_ratio: float = 1
 
 
 def closed_hand_links(grasp: dict) -> dict:
-    """The closed articulated hand of a grasp artefact as :class:`geocage.sim.shake.HandSampler`
+    """The closed articulated hand of a grasp artefact as :class:`geocage.sim.hand.HandSampler`
     samples it (one state: link poses in metres, shapes, joint angles), from a private
     PyBullet world in which nothing is simulated."""
-    from geocage.grasp.closed import articulated_hand_builder
-    from geocage.sim import physics
-    from geocage.sim.hand import HandSampler
-
     builder = articulated_hand_builder(grasp)
     with physics.simulation(gravity=0.0) as client:
         body = builder(client, physics.HandContext(grasp["metres_per_unit"], 1.0, 1.0)).body_id

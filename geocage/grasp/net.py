@@ -2,8 +2,8 @@
 (paper IV-D), placed on the original object.
 
 Core functions only; no file I/O. Everything is in object units (the original mesh
-normalised to bounding radius 1); the caller converts sizes given in mean edge
-lengths into lengths before calling.
+normalised to bounding radius 1): :func:`net_of_points` takes lengths, and
+:func:`place_net` converts the sizes params give in mean edge lengths of the noisy mesh.
 
 The net of points imitates a deformable hand that makes contact over the whole
 geodesic ball: "We created a small sphere for every vertex inside G_r(p) and moved it
@@ -21,9 +21,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from geocage.mesh.surface import ConvexUnionQuery, _check_points, surface_query
+from geocage.mesh.surface import ConvexUnionQuery, check_points, surface_query
 
 
 def net_of_points(object_vertices: np.ndarray, object_faces: np.ndarray, points: np.ndarray, *,
@@ -100,7 +99,7 @@ def _net_options(points: np.ndarray, sphere_radius: float, offset: float, cleara
                  step: float | None, max_outward: float | None) -> tuple[np.ndarray, float, float]:
     """Check net_of_points' arguments: the points as (k, 3) float, the back-off step and the
     outward limit (object units) with their defaults (offset / 50 and offset)."""
-    points = _check_points(points)
+    points = check_points(points)
     if sphere_radius <= 0:
         raise ValueError(f"sphere_radius must be > 0, got {sphere_radius}")
     if not 0 <= clearance <= offset:
@@ -186,46 +185,6 @@ def _bisect(gap, t: np.ndarray, low: np.ndarray, kept: np.ndarray, *, clearance:
         good = middle_gap >= clearance
         t[refine[good]] = middle[good]
         low[refine[~good]] = middle[~good]
-
-
-def hand_base_pose(point: np.ndarray, normal: np.ndarray, axis: np.ndarray | None = None, *,
-                   distance: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """A hand-base frame over a surface point: z along the outward normal.
-
-    Parameters
-    ----------
-    point : (3,) float
-        Grasp centre on the surface.
-    normal : (3,) float
-        Outward surface normal there (need not be unit).
-    axis : (3,) float, optional
-        Direction for the frame's x axis (e.g. along the stretched fingers, chosen
-        orthogonal to the ball's main axis for circle cages); projected onto the plane
-        orthogonal to the normal. Default: the world axis least aligned with the
-        normal, projected likewise (deterministic).
-    distance : float
-        Place the base this far from ``point`` along the normal.
-
-    Returns
-    -------
-    position : (3,) float
-    quaternion : (4,) float, xyzw
-    """
-    point = np.asarray(point, dtype=np.float64).reshape(3)
-    z = np.asarray(normal, dtype=np.float64).reshape(3)
-    if np.linalg.norm(z) == 0:
-        raise ValueError("normal must be non-zero")
-    z = z / np.linalg.norm(z)
-    if axis is None:
-        axis = np.eye(3)[np.argmin(np.abs(z))]
-    x = np.asarray(axis, dtype=np.float64).reshape(3)
-    x = x - np.dot(x, z) * z
-    if np.linalg.norm(x) < 1e-9:
-        raise ValueError("axis must not be parallel to the normal")
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    rotation = Rotation.from_matrix(np.column_stack([x, y, z]))
-    return point + distance * z, rotation.as_quat()
 
 
 NET = "net"

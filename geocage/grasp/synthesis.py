@@ -38,18 +38,19 @@ exactly as the verifier builds them (hulls inset by PyBullet's margin).
 
 The grasp record
 ----------------
-What :func:`synthesize_hand_grasp` returns (JSON-serialisable; a grasp artefact's
-``grasp.json``): ``hand``, ``cage``, ``finger_length``, ``metres_per_unit``,
-``base_position`` (3,) and ``base_orientation`` (4, xyzw): the palm frame in the world
-(metres); ``joint_names`` and ``joint_angles`` (rad): every revolute URDF joint, coupling
-followers included; ``dof``; ``preshape`` ({joint: rad}); ``opened`` ({joint: rad}
-opened beyond the preshape during the approach); ``fingers``: {finger: {``touching``,
-``at_limit``, ``min_distance`` (m), with finger_collisions also ``against_finger``}};
-``all_fingers_closed``; ``min_distance`` (m, hand to object, negative = penetration);
-``palm_distance`` (m, after the approach); ``approach_reached``; ``approach_blocked``
-(not reached); ``approach_attempts``; ``roll`` (rad); ``approach_travel`` (m);
-``close_iterations``; ``approach_line`` ({``centre``, ``direction``}, object units);
-``parameters``.
+What :func:`synthesize_hand_grasp` returns (JSON-serialisable; the hand's fields of a
+grasp artefact's ``grasp.json``, beside the label and grasp point the stage adds):
+``hand``, ``cage``, ``finger_length``, ``metres_per_unit``, ``base_position`` (3,) and
+``base_orientation`` (4, xyzw): the palm frame in the world (metres); ``joint_names`` and
+``joint_angles`` (rad; F_l for a URDF hand's prismatic joint): every moving URDF joint,
+coupling followers included; ``dof``; ``preshape`` ({joint: rad}); ``opened`` ({joint:
+rad} opened beyond the preshape during the approach); ``fingers``: {finger:
+{``touching``, ``at_limit``, ``min_distance`` (m), with finger_collisions also
+``against_finger``}}; ``all_fingers_closed``; ``min_distance`` (m, hand to object,
+negative = penetration); ``palm_distance`` (m, after the approach); ``approach_reached``;
+``approach_blocked`` (not reached); ``approach_attempts``; ``roll`` (rad);
+``approach_travel`` (m); ``close_iterations``; ``approach_line`` ({``centre``,
+``direction``}, object units); ``parameters``.
 """
 
 from __future__ import annotations
@@ -218,7 +219,7 @@ def synthesize_hand_grasp(parts: Sequence[tuple[np.ndarray, np.ndarray]], hand_n
     parts : list of ((k, 3) float, (m, 3) int)
         The object's convex parts, object units (bounding radius 1).
     hand_name : str
-        A hand file's name (geocage.hands.spec.available_hands()).
+        A hand file's name (geocage.hands.library.available_hands()).
     point, normal : (3,) float
         Grasp centre p on the surface (object units) and the outward surface normal at p.
     axis : (3,) float or None
@@ -416,8 +417,3 @@ def _finger_status(client: int, hand: int, obj: int, spec: HandSpec, indices: di
         if finger_collisions:
             status[finger]["against_finger"] = bool(gap <= threshold * (1 + 1e-6))
     return status
-
-
-# ------------------------------------------------------------------ verification
-
-

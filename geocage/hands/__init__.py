@@ -1,1 +1,2 @@
-"""Hands: hand files and their specification, URDF hands, the URDF of a hand for PyBullet."""
+"""Hands: hand files and their specification, URDF hands, loading and hashing a hand, the URDF
+of a hand for PyBullet."""

@@ -40,7 +40,6 @@ def hand_digest(name: str, *, folder: Path | str | None = None) -> str:
         digest.update(path.read_bytes())
         data = read_yaml(path)
     if "urdf" in data:
-
         digest.update(file_digest(folder / f"{name}.yaml", data).encode())
     return digest.hexdigest()
 
@@ -57,7 +56,6 @@ def load_hand(name: str, *, folder: Path | str | None = None) -> HandSpec:
     path = folder / f"{name}.yaml"
     data = read_yaml(path)
     if "urdf" in data:
-
         return load_urdf_hand(path, data)
     data = resolve_extends(path, data)
     try:

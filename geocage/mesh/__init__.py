@@ -1,1 +1,2 @@
-"""Meshes: reading and writing, normalising, the noise model, reconstruction, remeshing, convex parts, users' object folders."""
+"""Meshes: reading and writing, users' object folders and their repairs, normalising, the noise
+model, reconstruction, remeshing, convex parts, nearest points and normals, synthetic shapes."""

@@ -3,12 +3,13 @@ that its minimal bounding sphere has centre 0 and radius R_b = 1 (object units).
 later geometry stage works in these units; the simulation scales them to metres, so the
 file's own unit (millimetres, metres) does not matter.
 
-Before that, ``load`` repairs meshes as people have them (geocage/mesh/objects.py), each
-repair with a warning that says what was done: vertices split at texture (UV) seams are
-welded by position, zero-area and duplicate faces dropped, inconsistent face winding
-made consistent, inside-out parts turned outward, holes closed, and closed components
-that overlap joined into their union; components that stay apart are kept (the
-reconstruction of each noisy sample keeps its largest part).
+Before that, ``load`` repairs meshes as people have them (geocage/mesh/io.py as it reads
+the file, then geocage/mesh/objects.py), each repair with a warning that says what was
+done: vertices split at texture (UV) seams are welded by position, zero-area and
+duplicate faces dropped, inconsistent face winding made consistent, inside-out parts
+turned outward, holes closed, and closed components that overlap joined into their
+union; components that stay apart are kept (the reconstruction of each noisy sample
+keeps its largest part).
 """
 
 from __future__ import annotations

@@ -1,7 +1,9 @@
-"""Objects as people have them: folders of mesh files, and meshes that need a repair.
+"""Objects as people have them: folders of mesh files, ``pkg:`` paths, and meshes that need a repair.
 
-Two pure parts, used by :mod:`geocage.workflow.params` (discovery, before validation) and
-``stages/load.py`` (repairs):
+Used by :mod:`geocage.workflow.params` (discovery and ``pkg:`` paths, before validation),
+:mod:`geocage.hands.urdf` (``pkg:`` paths of URDF files) and ``stages/load.py`` (the
+repairs). Nothing here writes a file: :func:`discover` reads folder listings, the repairs
+take and return arrays.
 
 ``discover(patterns, base)``
     ``objects_dir`` in params.yaml names a folder (every mesh file in it, not recursive),
@@ -10,12 +12,22 @@ Two pure parts, used by :mod:`geocage.workflow.params` (discovery, before valida
     of characters other than a-z and 0-9 as one ``_``, trimmed (``My Mug (2).OBJ`` ->
     ``my_mug_2``). Two files with the same slug are an error that names both.
 
+``resolve_path(value, base)``
+    A path as params and hand files write it: ``pkg:PACKAGE/relative/path`` inside an
+    installed package (found by importlib, not imported), an absolute path as it is,
+    anything else relative to ``base``.
+
 ``repair_orientation(vertices, faces)``
     Faces whose winding disagrees with their neighbours' are flipped (trimesh's
     fix_winding), and a component whose faces enclose negative volume about its centroid
     (closed, or nearly, as a scan with holes) is turned inside out, so that face normals
     point out: the noise stage carries the surface's normals to the points that Poisson
     reconstructs from, and inward normals make Poisson close the wrong side.
+
+``close_holes(vertices, faces)`` and ``join_components(vertices, faces)``
+    Holes closed with new faces (MeshLab), and closed components that overlap or touch
+    joined into their union (manifold3d), so that the object is a solid without faces
+    inside it.
 """
 
 from __future__ import annotations

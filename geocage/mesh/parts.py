@@ -1,4 +1,4 @@
-"""Convex parts on disk: the artefact decompose writes and synthesize and verify read.
+"""Convex parts on disk: the artefact decompose writes and synthesize, verify and certify read.
 
 One ``parts.npz`` (no pickle): the parts' vertices and faces concatenated, with the
 offset of each part's first vertex and face.

@@ -2,16 +2,19 @@
 
 1. Normals. ``normals: carried`` (the default): the points keep the normals of the
    surface they were sampled from (what MeshLab keeps when faces are removed, and very
-   likely what the paper's Poisson step saw). ``normals: estimate``: open3d estimates them from k nearest neighbours and orients them
-   consistently (tangent-plane propagation). Propagation fixes orientation only up to
-   a global sign, so the sign is chosen by the extreme points: the points farthest
-   along +-x, +-y, +-z lie on the convex hull, where the outward normal must point
-   outwards. The README says what each choice does to the genus of thin objects.
+   likely what the paper's Poisson step saw). ``normals: estimate``: open3d estimates
+   them from k nearest neighbours and orients them consistently (tangent-plane
+   propagation). Propagation fixes orientation only up to a global sign, so the sign is
+   chosen by the extreme points: the points farthest along +-x, +-y, +-z lie on the
+   convex hull, where the outward normal must point outwards. What each choice does to
+   the genus of thin objects: docs/measured-figures.md ("Normals for Poisson, and the
+   pony").
 2. Screened Poisson reconstruction (MeshLab's, through pymeshlab: the tool the paper
    used), single-threaded so that the result is deterministic.
 3. Only the largest connected component is kept (Poisson leaves small blobs), then the
    result is checked: closed and edge-manifold, else repaired with MeshLab's
-   non-manifold repairs and checked again, else the task fails loudly.
+   non-manifold repairs and checked again, else the task fails loudly; a surface that
+   comes out inside out (negative volume) is turned outward.
 """
 
 from __future__ import annotations

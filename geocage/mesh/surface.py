@@ -24,7 +24,7 @@ def _check_mesh(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
     return vertices.astype(np.float64), faces.astype(np.int64)
 
 
-def _check_points(points, name="points") -> np.ndarray:
+def check_points(points, name="points") -> np.ndarray:
     points = np.asarray(points, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] != 3:
         raise ValueError(f"{name} must be (n, 3) float, got {points.shape}")
@@ -149,7 +149,7 @@ class SurfaceQuery:
 
         points : (n, 3) float -> closest (n, 3), normals (n, 3), distances (n,)
         """
-        points = _check_points(points)
+        points = check_points(points)
         if len(points) == 0:
             return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
         answer = self._scene.compute_closest_points(self._tensor(points), nthreads=1)
@@ -164,7 +164,7 @@ class SurfaceQuery:
 
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
         """Distance to the surface, negative inside. points : (n, 3) -> (n,)"""
-        points = _check_points(points)
+        points = check_points(points)
         if len(points) == 0:
             return np.zeros(0)
         _, _, distance = self.closest(points)
@@ -203,7 +203,7 @@ class ConvexUnionQuery:
 
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
         """points : (n, 3) float -> (n,) float, negative inside a part."""
-        points = _check_points(points)
+        points = check_points(points)
         _, _, distance = self._surface.closest(points)
         inside = np.zeros(len(points), dtype=bool)
         for low, high, equations in self._planes:

@@ -22,7 +22,6 @@ import pandas as pd
 
 CERTIFICATE_COLUMNS = ("certificate", "escape_lift", "escape_lift_fraction", "certify_key")
 CATEGORIES = ("caged", "friction_or_gravity", "escaped", "caged_but_dropped")
-LABELS = ("object", "scale", "sample", "hand", "cage")
 
 
 def add_certificates(results: pd.DataFrame, certificates: list[dict]) -> pd.DataFrame:

@@ -10,8 +10,6 @@
 
 from __future__ import annotations
 
-APPLICATION_ID = "geocage"
-
 
 def recording_id(label: dict, stage: str) -> str:
     """The recording id of a task: its object, or the stage for tasks without one."""

@@ -1,6 +1,8 @@
-"""The report tables and plots: results.csv, the paper's Table I (CSV, LaTeX, text),
-the comparison with the paper, and two figures. Pure functions of the verify and scores
-results; ``stages/aggregate.py`` is the runner that writes them.
+"""The report tables and plots: results.csv, the paper's Table I (CSV, LaTeX, text, and the
+LaTeX compiled to a PNG), the comparison with the paper, and two figures. Functions of the
+verify and scores results: the tables come back as data frames and text, the plots and
+the rendered table are written to the path given; ``stages/aggregate.py`` is the runner
+that writes them.
 
 Conventions, stated once: scores are in multiples of π; "±" is the *sample* standard
 deviation over the K noisy samples (ddof = 1, 0 when K = 1); success intervals are 95 %

@@ -2,17 +2,19 @@
 under them, and the layout a merged recording opens with.
 
 * :func:`log_hand` draws a hand's links moving through sampled states: one entity per
-  kind of shape (``<base>/hand_links/boxes``, ``cylinders``; a URDF hand's convex parts as one
-  mesh per link, ``<base>/hand_links/meshes/<link>``, posed by a Transform3D), sizes and colours
-  static, every shape's world centre and orientation per state in one column on the
-  ``sim_step`` (verify) or ``synth_step`` (synthesize) timeline; :func:`log_hand_static`
-  draws one pose.
+  kind of shape (``<base>/hand_links/boxes``, ``cylinders``, ``spheres``; a URDF hand's
+  convex parts as one mesh per link, ``<base>/hand_links/meshes/<link>``, posed by a
+  Transform3D), sizes and colours static, every shape's world centre and orientation per
+  state in one column on the ``sim_step`` (verify) or ``synth_step`` (synthesize)
+  timeline; :func:`log_hand_static` draws one pose (certify).
 * :func:`send_scalars` puts joint angles, the hand-object distance and the contact flag
   on the same timeline (``<base>/plots/...``), so a time-series view shows them under
   the 3D view.
 * :func:`object_blueprint` is the layout of ``reports/recordings/<object>.rrd``: a tab
-  with the mesh stages of one sample side by side, each in its own space, and a tab with
-  one grasp (3D, Z up, metres) over its distance, contact and joint-angle plots.
+  with the mesh stages of one sample side by side, each in its own space, a tab with
+  where synthesize placed that grasp's hand on the original (object units), and a tab
+  with one grasp (3D, Z up, metres) over its distance, contact and joint-angle plots;
+  :func:`attach_blueprint` adds it to a merged recording.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""scores: sphere (S^2) and circle (S^1) caging scores of every geodesic ball (paper Sec. III, IV-B/C).
+"""Sphere (S^2) and circle (S^1) caging scores of every geodesic ball (paper Sec. III, IV-B/C).
 
 Pure core: :func:`score_mesh` takes arrays and returns a :class:`ScoreResult`; it reads
 and writes no file. Coordinates are in object units (the pipeline normalises each object

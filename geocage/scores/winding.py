@@ -5,7 +5,8 @@ path is walked at once, one face per numpy step; nothing loops over vertices in 
 
 Definitions (what the code computes, exactly)
 ---------------------------------------------
-Z_r(p), A_r(p): centre of mass and principal axis of the ball's vertices (stages.scores).
+Z_r(p), A_r(p): centre of mass and principal axis of the ball's vertices
+(geocage.scores.geodesic.ball_moments and principal_axes, as geocage.scores.scoring uses them).
 Let ``d(v) = (x_v - Z) . A`` and call v positive when d(v) >= 0.
 A *crossing face* is a ball face (all three vertices in G_r(p)) whose vertices are not all
 on one side. It meets the plane Pi (through Z, normal A) in one segment, a *link*, from

@@ -1,7 +1,7 @@
 """A geometric caging certificate: can the object leave the fixed, closed hand?
 
-The shake test (geocage.sim.shake) asks whether the object stays in the hand under one random
-motion, with friction. Caging is geometric: the object is caged when no collision-free path
+The shake test (geocage.sim.shake) asks whether the object stays in the hand under random
+motions, with friction. Caging is geometric: the object is caged when no collision-free path
 takes it from its pose to far away while the hand stays fixed. ``certify_grasp`` searches
 for such a path.
 
@@ -33,7 +33,7 @@ Force rollouts
 
 Goal
     The object's centre farther than ``R = reach + rho`` from h, where ``reach`` bounds the
-    distance of any point of the hand from h (geocage.sim.shake.hand_reach): then no point of the
+    distance of any point of the hand from h (geocage.sim.hand.hand_reach): then no point of the
     object can touch the hand, and it is out. The planner is given ``goal_states`` poses of
     that region (on the sphere of radius ``goal_factor * R`` about h, seeded directions and
     orientations), which a bidirectional planner grows a tree from.
@@ -56,11 +56,10 @@ Escape energy
     After the first escape, ``energy_checks`` state checks are spent searching under a
     ceiling (states with c_z - c_z(start) > ceiling are invalid): bisection between 0 and
     the best bound so far, each try with an equal share of the time; each path found lowers
-    the bound to its own highest point. (The issue asked for an optimising planner with
-    that cost; OMPL's optimising planners minimise path-additive costs, which a maximum is
-    not, and a ceiling turns the minimax into feasibility questions RRT-Connect answers
-    fast.) The bound is reported in metres and as a fraction of the object's bounding
-    diameter.
+    the bound to its own highest point. (Not an optimising planner with that cost: OMPL's
+    optimising planners minimise path-additive costs, which a maximum is not, and a
+    ceiling turns the minimax into feasibility questions RRT-Connect answers fast.) The
+    bound is reported in metres and as a fraction of the object's bounding diameter.
 
 Determinism
     OMPL's global RNG is seeded from the task's seed before the planner is made, the goal

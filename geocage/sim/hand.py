@@ -1,6 +1,7 @@
-"""A hand in a PyBullet world, whatever the manipulator: turning what the tests take as
-``hand`` into a builder, how far its links reach from a centre, and sampling its links'
-poses along a simulation for the recordings.
+"""A hand in a PyBullet world, whatever the manipulator: turning what the shake test and the
+certificate take as ``hand`` into a builder (:func:`as_hand_builder`), how far its links
+reach from a centre (:func:`hand_reach`), and sampling its links' poses along a simulation
+for the recordings (:class:`HandSampler`).
 """
 
 from __future__ import annotations
@@ -48,7 +49,10 @@ def hand_reach(client: int, body: int, centre: np.ndarray) -> float:
 
 
 def as_hand_builder(hand, mass_ratio: float) -> HandBuilder | None:
-    """What :func:`verify_grasp` takes as ``hand`` -> a HandBuilder (None stays None)."""
+    """What :func:`geocage.sim.shake.verify_grasp` and :func:`geocage.sim.escape.certify_grasp`
+    take as ``hand`` -> a HandBuilder: a builder as it is, a net of spheres ``(centres,
+    radii)`` (object units) through :func:`geocage.sim.physics.sphere_net_hand` with
+    ``mass_ratio``; None stays None."""
     if hand is None or callable(hand):
         return hand
     centres, radii = hand

@@ -1,4 +1,5 @@
-"""Small PyBullet helpers for the caging test (paper Section V-A).
+"""Small PyBullet helpers for every simulation of the project: the caging test (paper
+Section V-A), placing and closing a hand, the caging certificate.
 
 Every function takes the PyBullet client id explicitly: stages run in parallel
 processes and each task owns a private ``p.DIRECT`` connection, so there is no
@@ -21,9 +22,10 @@ Bodies
 * A hand is anything a :data:`HandBuilder` builds: a callable
   ``builder(client, context) -> HandBody``. The verifier holds the hand's base with a
   fixed constraint at the hand's reference frame and moves that frame. A net of
-  spheres is built by :func:`sphere_net_hand`; an articulated hand would load its
-  URDF, set its joints to position control at the target angles and return its body
-  id and reference frame in the same way.
+  spheres is built by :func:`sphere_net_hand`; an articulated hand's builder
+  (:func:`geocage.grasp.closed.articulated_hand_builder`) loads its URDF, holds its
+  joints at the closed angles with position control and returns its body id and
+  reference frame in the same way.
 """
 
 from __future__ import annotations

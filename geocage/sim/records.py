@@ -1,7 +1,7 @@
 """The result records the verify and certify stages store (``result.json``,
 ``certificate.json``): the task's label, its seed, then the simulation's result.
 
-Pure helpers: :func:`result_record` builds the record, :func:`write_record` writes it in
+Two helpers: :func:`result_record` builds the record, :func:`write_record` writes it in
 the one JSON layout both artefacts use (indent 1, keys sorted), so the same record gives
 the same bytes.
 """

@@ -1,6 +1,8 @@
 """The shake test: is the object still in the hand after random motions? (paper V-A)
 
-Pure core of the verify stage: no file is read or written here.
+The core of the verify stage: convex parts and a hand in, a result dict out; it reads and
+writes no artefact (an articulated hand's builder, geocage.grasp.closed, writes the hand's
+URDF to a temporary folder to load it).
 
 Set-up (metres, z up, gravity -z; the world frame is the object frame scaled by
 ``metres_per_unit``, so the grasp is tested in the orientation the object was given):
@@ -35,9 +37,10 @@ simulates every step, as the paper does). Both give the same ``passed``:
 * **floor**: the object touched the floor; it has failed, whatever happens next.
 * **reach**: the object is below the hand's reach for good. Every point of the hand
   lies within ``R`` of its reference point ``c`` in any joint configuration
-  (:func:`hand_reach`: rigid links and revolute or fixed joints, so a link's points
-  keep their distance to its joint), and every point of the object within ``rho`` of
-  its centre of mass ``q`` (its bounding box at the start). Until it touches
+  (:func:`geocage.sim.hand.hand_reach`: rigid links on revolute, prismatic or fixed
+  joints, so a link's points keep their distance to its joint, a prismatic joint adding
+  its travel), and every point of the object within ``rho`` of its centre of mass
+  ``q`` (its bounding box at the start). Until it touches
   something, the object flies freely under gravity (Bullet's damping only slows it),
   so its top never rises above ``q_z + rho + max(v_z, 0)^2 / (2 g)``. If that is below
   ``c_z - R - 2 * distance_threshold``, the object can never touch the hand again: it
@@ -74,7 +77,7 @@ import pybullet as p
 from scipy.spatial.transform import Rotation
 
 from geocage.sim import physics
-from geocage.sim.hand import HandSampler, corner_distance, as_hand_builder, hand_reach
+from geocage.sim.hand import HandSampler, as_hand_builder, corner_distance, hand_reach
 from geocage.sim.physics import ConvexBody, HandBuilder, HandContext
 
 STOP_MODES = ("decided", "end")

@@ -6,7 +6,7 @@ collects, each time closing moves the hand's base or sets its joints, the world 
 every link frame (forward kinematics of the state just set; read-only, the closing's
 own queries see the same world). ``trace.states(limit)`` thins them to at most
 ``limit`` states, always keeping the first and last of each phase. :func:`link_frames`
-(the pose of every link frame) is what :class:`geocage.sim.shake.HandSampler` samples too.
+(the pose of every link frame) is what :class:`geocage.sim.hand.HandSampler` samples too.
 """
 
 from __future__ import annotations

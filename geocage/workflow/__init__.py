@@ -1,1 +1,2 @@
-"""The pipeline: parameters, task graph, content-hashed store and code identity, execution, status, provenance."""
+"""The pipeline: parameters, task graph, content-hashed store and code identity, selection,
+scheduling, execution, publishing, status, provenance, Dask worker checks."""

@@ -1,12 +1,14 @@
-"""Content-hashed artefact store: ``data/derived/<stage>/<key>/``.
+"""Tasks, their keys, and the content-hashed artefact store: ``data/derived/<stage>/<key>/``.
 
-A task is (stage, the parameters it reads, the keys of its input artefacts). Its key
-hashes the stage name, the stage's code (its module and every project module it
-imports, each as its syntax tree without docstrings: :mod:`geocage.workflow.codeid`), the
-exact versions of the libraries it declares, its parameters and its input keys, so anything that can change the result changes the key and nothing else
-does. Beside each artefact, ``<stage>/.index/`` keeps what the last computed task of
-each label was made from (per-file code hashes, versions, params, input keys), so
-``pipeline.py status`` can say why a task would run again.
+A task is (stage, label, the parameters it reads, the keys of its input artefacts). Its
+key hashes the stage name, the stage's code (its module and every project module it
+imports, each as its syntax tree without docstrings: :mod:`geocage.workflow.codeid`, with
+Python's minor version and the data files the stage declares), the exact versions of the
+libraries it declares, its label, its parameters and its input keys, so anything that
+can change the result changes the key and nothing else does. Beside each artefact,
+``<stage>/.index/`` keeps what the last computed task of each label was made from
+(per-file code hashes, versions, params, input keys), so ``pipeline.py status`` can say
+why a task would run again.
 
 Writes are atomic: a task writes into ``<stage>/.tmp/<key>.<pid>.<random>/`` and that
 folder is renamed into place only once complete, ``meta.json`` last. An artefact
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import functools
 import importlib
 import importlib.metadata
 import json
@@ -36,7 +39,9 @@ KEY_LENGTH = 20  # hex digits of SHA-256 kept in a key: 80 bits
 META = "meta.json"
 
 
+@functools.lru_cache(maxsize=None)
 def library_version(name: str) -> str:
+    """The installed version of distribution ``name``, or ``"absent"`` (read once per process)."""
     try:
         return importlib.metadata.version(name)
     except importlib.metadata.PackageNotFoundError:
@@ -69,22 +74,27 @@ def stage_sources(stage: str) -> dict[str, str]:
 def stage_fingerprint(stage: str) -> dict:
     """What the key holds of the stage's code and libraries: one hash of its
     :func:`stage_sources`, Python's minor version (the syntax trees differ between
-    them) and the exact versions of its libraries (``LIBRARIES``): a patch release of
-    open3d changes remesh's key as surely as an edit of its code."""
+    them) and the exact installed version of every library its import closure imports
+    (:func:`geocage.workflow.codeid.closure_libraries`, found like the code), plus those it
+    uses only through another library (``LIBRARIES``): a patch release of open3d changes
+    remesh's key as surely as an edit of its code."""
     if stage not in _SOURCE_HASHES:
-        from geocage.workflow.codeid import python_minor
+        from geocage.workflow.codeid import closure_libraries, module_name, python_minor
 
-        module = importlib.import_module(f"stages.{stage}")
         source = sha256_bytes(canonical_json(stage_sources(stage)).encode())
-        libraries = {lib: library_version(lib) for lib in getattr(module, "LIBRARIES", ())}
+        declared = getattr(importlib.import_module(f"stages.{stage}"), "LIBRARIES", ())  # used through others
+        closure = [module_name(PROJECT_ROOT / path, PROJECT_ROOT) for path in stage_sources(stage)
+                   if path.endswith(".py")]
+        names = sorted(set(closure_libraries(f"stages.{stage}", PROJECT_ROOT, closure)) | set(declared))
+        libraries = {lib: library_version(lib) for lib in names}
         _SOURCE_HASHES[stage] = canonical_json({"source": source, "python": python_minor(),
                                                 "libraries": libraries})
     return json.loads(_SOURCE_HASHES[stage])
 
 
 def stage_libraries(stage: str) -> dict[str, str]:
-    """Exact installed versions of the libraries the stage declares (``LIBRARIES``), as
-    its key holds them (looked up once per process: a lookup costs milliseconds)."""
+    """Exact installed versions of the libraries the stage's key holds (its closure's and
+    ``LIBRARIES``) (looked up once per process: a lookup costs milliseconds)."""
     return stage_fingerprint(stage)["libraries"]
 
 
@@ -130,10 +140,6 @@ class Task:
             "context": self.context, "root": str(root),
             "fingerprint": stage_identity(self.stage),  # a worker with other code or libraries refuses it
         }
-
-
-class CacheDamaged(RuntimeError):
-    pass
 
 
 class Store:

@@ -6,8 +6,9 @@ Before a ``--scheduler`` run sends a task, :func:`check_workers` asks each worke
 the store (so a worker on another machine without the shared filesystem, or with the
 store at another path, is caught before it computes into a folder no one reads), and to
 hash its stage sources and library versions the way the cache keys do. Every task
-carries the same fingerprint (:func:`fingerprints`), and a worker that joins later and
-differs fails that task with a message naming the stage (see ``workflow.execute``).
+carries its stage's part of that fingerprint (:func:`fingerprints`), and a worker that
+joins later and differs fails that task with a message naming the stage (see
+:func:`geocage.workflow.execute.execute`).
 """
 
 from __future__ import annotations

@@ -131,6 +131,39 @@ def import_closure(module: str, root: Path) -> list[str]:
     return sorted(seen)
 
 
+def _third_party_names(path: Path) -> set[str]:
+    """Top-level names of the modules outside the project that a module imports anywhere
+    (``scipy`` for ``from scipy.spatial import cKDTree``), the standard library left out."""
+    names = set()
+    for node in _import_nodes(path.read_bytes(), str(path)):
+        if isinstance(node, ast.Import):
+            names.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            names.add(node.module.split(".")[0])
+    return {name for name in names if name not in PROJECT_PACKAGES and name not in sys.stdlib_module_names}
+
+
+@functools.lru_cache(maxsize=1)
+def _providers() -> dict[str, list[str]]:
+    """Top-level import name -> the installed distributions that provide it (read once per
+    process: scanning the installed distributions takes a good part of a second)."""
+    from importlib.metadata import packages_distributions
+
+    return packages_distributions()
+
+
+def closure_libraries(module: str, root: Path, closure: list[str] | None = None) -> list[str]:
+    """The distributions (as pip names them: ``PyYAML``, ``rerun-sdk``) of every library the
+    import closure of ``module`` imports (``closure``, if the caller has it already),
+    sorted; a name no installed distribution provides stays as it is imported, so that it
+    is recorded as absent rather than dropped."""
+    providers = _providers()
+    names = set()
+    for name in import_closure(module, root) if closure is None else closure:
+        names |= _third_party_names(module_path(name, root))
+    return sorted({dist for name in names for dist in providers.get(name, [name])})
+
+
 def closure_digests(module: str, root: Path) -> dict[str, str]:
     """``{relative path: module digest}`` of the import closure of ``module``."""
     return {module_path(name, root).relative_to(root).as_posix(): module_digest(module_path(name, root).read_bytes())

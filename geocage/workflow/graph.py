@@ -1,9 +1,9 @@
-"""The task graph of the experiment (see ../shared/DESIGN.md): validated params in, tasks
-out, inputs before the tasks that read them.
+"""The task graph of the experiment (docs/pipeline-and-cache.md, "The stages"): validated
+params in, tasks out, inputs before the tasks that read them.
 
     load(o) -> noise(o, k) -> reconstruct(o, k) -> remesh(o, k) -> scores(o, k, s)
     load(o) -> decompose(o);  scores, remesh, load, decompose -> synthesize(o, k, s, hand, cage)
-    synthesize -> verify, certify -> aggregate
+    synthesize, decompose -> verify, certify;  scores, verify, certify -> aggregate
 
 The K noisy meshes of an object are made once and reused for every scale; each task's
 seed derives from the master seed and its identity.

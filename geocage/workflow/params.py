@@ -130,7 +130,6 @@ class ScoresParams(_Section):
     top: int = Field(5, ge=1, description="how many best balls to keep and draw (the paper's Fig. 7 shows 5)")
 
 
-HAND_NAMES = ("net", "hexapus", "two_finger", "schunk_sdh", "anthropomorphic")
 PAPER_HANDS = {"S2": ["net", "hexapus", "schunk_sdh", "anthropomorphic"],
                "S1": ["net", "two_finger", "schunk_sdh", "anthropomorphic"]}
 
@@ -159,7 +158,7 @@ class SimulationParams(_Section):
 
 class HandsParams(_Section):
     S2: list[str] = Field(PAPER_HANDS["S2"], description="hands tried for sphere cages (paper: Table I): 'net' "
-                          "or the name of a hand file in data/hands/ (a link list or a URDF, geocage/hands/spec.py)")
+                          "or the name of a hand file in data/hands/ (a link list, geocage/hands/spec.py, or a URDF, geocage/hands/urdf.py)")
     S1: list[str] = Field(PAPER_HANDS["S1"], description="hands tried for circle cages (paper: Table I)")
 
     @field_validator("S2", "S1")

@@ -1,7 +1,8 @@
 """Running the graph: what is not cached is computed in dependency order, in this
-process or a pool of worker processes (or on a Dask cluster, geocage.workflow.cluster);
-a failed task blocks only the tasks that need its output. Ctrl-C and SIGTERM stop the
-workers and keep every finished artefact; progress and the closing summary lines.
+process or a pool of worker processes (or by an executor given, as pipeline.py gives a
+Dask cluster's after geocage.workflow.cluster checked its workers); a failed task blocks
+only the tasks that need its output. Ctrl-C and SIGTERM stop the workers and keep every
+finished artefact; progress and the closing summary lines.
 """
 
 from __future__ import annotations
