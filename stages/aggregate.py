@@ -20,6 +20,9 @@ input tasks; the tables and plots are made by :mod:`geocage.reporting.tables` an
   a 95 % Wilson interval in the CSV; the LaTeX is a complete ``table*``. ``table1.png``:
   that LaTeX compiled (without TeX a warning, never a failed task).
 * ``table1_vs_paper.md``: Table I cell by cell against the paper's (data/paper/table1.csv).
+* with ``verify.replicates`` R > 1: ``results.csv`` gains ``shakes`` and ``shake_passes``
+  (its ``passed`` stays replicate 1's, Table I's verdict), ``replicates.csv`` has one row
+  per shake and ``replicates.md`` the agreement (geocage.reporting.replicates).
 * ``certificate.md`` / ``certificate.png``: shake test against caging certificate per hand
   and cage (geocage.reporting.certificates); ``results.csv`` has the certificate's columns.
 * ``success_by_scale.png`` and ``paper_comparison.png`` (a plot that cannot be drawn is
@@ -35,31 +38,43 @@ import pandas as pd
 from geocage.reporting import recording
 from geocage.reporting.certificates import add_certificates, agreement_table, certificate_markdown, plot_certificates
 from geocage.reporting.entities import entity_path
+from geocage.reporting.replicates import add_replicate_counts, replicates_markdown, shake_table
 from geocage.reporting.tables import (LatexUnavailable, comparison_markdown, plot_paper_comparison,
                                       plot_success_by_scale, render_latex_table, results_table, table1, table1_latex,
                                       table1_text)
 
 
 def run(ctx) -> dict:
-    scores, verifies, certificates, timings = [], [], [], []
+    scores, verifies, shakes, certificates, timings = [], [], [], [], []
     for name, folder in sorted(ctx.inputs.items()):
         meta = json.loads((folder / "meta.json").read_text())
         timings.append({**{k: meta["label"].get(k) for k in ("object", "scale", "sample", "hand", "cage")},
+                        **({"replicate": meta["label"]["replicate"]} if "replicate" in meta["label"] else {}),
                         "stage": meta["stage"], "wall_time_s": round(meta["wall_time"], 4)})
         if meta["stage"] == "scores":
             scores.append({**meta["label"], **meta["summary"], "entity": entity_path("scores", meta["label"])})
         elif meta["stage"] == "verify":
-            verifies.append({**json.loads((folder / "result.json").read_text()), "verify_key": folder.name,
-                             "entity": entity_path("verify", meta["label"])})
+            shake = {**json.loads((folder / "result.json").read_text()), "verify_key": folder.name,
+                     "entity": entity_path("verify", meta["label"]), "replicate": meta["label"].get("replicate", 1)}
+            shakes.append(shake)
+            if shake["replicate"] == 1:  # Table I's verdict; the others are verify.replicates > 1
+                verifies.append(shake)
         elif meta["stage"] == "certify":
             certificate = json.loads((folder / "certificate.json").read_text())
             certificate.pop("path", None)  # the poses stay in the artefact
             certificates.append({**certificate, "certify_key": folder.name})
     results = add_certificates(results_table(scores, verifies), certificates)
+    replicated = len(shakes) > len(verifies)
+    if replicated:  # verify.replicates > 1: every shake, and the passes per grasp
+        shake_rows = shake_table(shakes)
+        results = add_replicate_counts(results, shake_rows)
+        shake_rows.to_csv(ctx.out / "replicates.csv", index=False, float_format="%.6g")
+        (ctx.out / "replicates.md").write_text(replicates_markdown(shake_rows))
     objects = ctx.params["objects"]
     table = table1(results, objects)
     results.to_csv(ctx.out / "results.csv", index=False, float_format="%.6g")
-    pd.DataFrame(timings).to_csv(ctx.out / "timings.csv", index=False)
+    timing_columns = ["object", "scale", "sample", "hand", "cage"] + (["replicate"] if replicated else [])
+    pd.DataFrame(timings, columns=timing_columns + ["stage", "wall_time_s"]).to_csv(ctx.out / "timings.csv", index=False)
     table.to_csv(ctx.out / "table1.csv", index=False, float_format="%.6g")
     (ctx.out / "table1.tex").write_text(table1_latex(table, ctx.params["decimals"], samples=ctx.params.get("samples"),
                                                      sigma=ctx.params.get("sigma")))
@@ -87,5 +102,5 @@ def run(ctx) -> dict:
             ctx.warn(f"{image} was not drawn: {type(exc).__name__}: {exc}")
             continue
         ctx.rec.log(f"aggregate/{image[:-4]}", recording.rr.EncodedImage(path=ctx.out / image))
-    return {"rows": int(len(results)), "cells": int(len(table)), "verify_results": len(verifies),
+    return {"rows": int(len(results)), "cells": int(len(table)), "verify_results": len(shakes),
             "certificates": len(certificates)}

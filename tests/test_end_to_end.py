@@ -219,3 +219,26 @@ def test_success_plot_has_wilson_bars_and_the_papers_values(tmp_path):
     hollow = [c for c in ax.collections if c.get_offsets().shape[0] == 2]
     assert any(np.allclose(c.get_offsets()[:, 1], [100, 50]) for c in hollow)  # the paper's net values
     assert "n = 4 per point" in " ".join(t.get_text() for t in figures[0].legends[0].get_texts())
+
+
+def test_replicate_shakes_keep_table_one_and_count_the_passes(run, tmp_path, capsys):
+    """verify.replicates: 2 reuses every cached task (replicate 1 is the same task), adds one
+    shake per grasp with its own seed, and leaves Table I's verdicts as they were."""
+    reports = tmp_path / "reports"
+    assert run_pipeline(run["params"], run["store"], "-Pverify.replicates=2", reports=reports) == 0
+    counts = stage_counts(capsys.readouterr().out)
+    assert counts["verify"] == (8, 8) and counts["synthesize"] == (0, 8) and counts["certify"] == (0, 8)
+    single = pd.read_csv(run["reports"] / "results.csv")
+    double = pd.read_csv(reports / "results.csv")
+    assert {"shakes", "shake_passes"} <= set(double.columns) and "shakes" not in single.columns
+    pd.testing.assert_frame_equal(double.drop(columns=["shakes", "shake_passes"]), single)
+    shakes = pd.read_csv(reports / "replicates.csv")
+    assert len(shakes) == 16 and sorted(shakes["replicate"].unique()) == [1, 2]
+    assert shakes["verify_key"].nunique() == 16
+    first = shakes[shakes["replicate"] == 1].merge(single, on=["object", "scale", "sample", "hand", "cage"])
+    assert (first["passed_x"] == first["passed_y"]).all() and (first["verify_key_x"] == first["verify_key_y"]).all()
+    grasped = double[double["hand"].notna()]
+    per_grasp = shakes.groupby(["object", "scale", "sample", "hand", "cage"])["passed"].sum()
+    assert (grasped.set_index(["object", "scale", "sample", "hand", "cage"])["shake_passes"]
+            == per_grasp.reindex(grasped.set_index(["object", "scale", "sample", "hand", "cage"]).index)).all()
+    assert "Replicate shakes" in (reports / "replicates.md").read_text()

@@ -5,7 +5,8 @@
   object's recordings open as one recording whether they were merged or not. The
   run's tables and plots are the object ``aggregate``.
 * Entity path of a task: ``<stage>/k<sample, 2 digits>/s<scale>/<hand>/<cage>``, each
-  part present when the task has that label: ``verify/k03/s4/schunk_sdh/S2``.
+  part present when the task has that label: ``verify/k03/s4/schunk_sdh/S2``; a shake
+  test's replicate r > 1 adds ``/r<r>``.
 """
 
 from __future__ import annotations
@@ -24,4 +25,6 @@ def entity_path(stage: str, label: dict) -> str:
     if "scale" in label:
         parts.append(f"s{label['scale']:g}")
     parts += [str(label[k]) for k in ("hand", "cage") if k in label]
+    if "replicate" in label:  # a shake test's replicate r > 1 (verify.replicates)
+        parts.append(f"r{label['replicate']}")
     return "/".join(parts)

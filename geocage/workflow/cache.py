@@ -130,6 +130,8 @@ class Task:
     def name(self) -> str:
         parts = [f"{self.label[k]:g}" if isinstance(self.label[k], float) else str(self.label[k])
                  for k in ("object", "sample", "scale", "hand", "cage") if k in self.label]
+        if "replicate" in self.label:
+            parts.append(f"shake {self.label['replicate']}")
         return f"{self.stage}[{', '.join(parts)}]" if parts else self.stage
 
     def spec(self, root: Path) -> dict:

@@ -3,7 +3,7 @@ params in, tasks out, inputs before the tasks that read them.
 
     load(o) -> noise(o, k) -> reconstruct(o, k) -> remesh(o, k) -> scores(o, k, s)
     load(o) -> decompose(o);  scores, remesh, load, decompose -> synthesize(o, k, s, hand, cage)
-    synthesize, decompose -> verify, certify;  scores, verify, certify -> aggregate
+    synthesize, decompose -> verify (x verify.replicates), certify;  scores, verify, certify -> aggregate
 
 The K noisy meshes of an object are made once and reused for every scale; each task's
 seed derives from the master seed and its identity.
@@ -48,6 +48,21 @@ def _hand_digests(params: Params) -> dict[str, str]:
     return digests
 
 
+def verify_tasks(params: Params, label: dict, synth: Task, decompose: Task) -> list[Task]:
+    """The shake tests of one grasp: ``verify.replicates`` tasks with independent seeds.
+
+    Replicate 1 is the task of a run without replicates (same label, seed and key: Table I's
+    verdict); replicate r > 1 has the label ``replicate: r`` and its own seed."""
+    exp = params.experiment
+    section = params.verify.model_dump(exclude={"replicates"})  # how many is the graph's business
+    identity = [exp.seed, "verify", *(label[k] for k in ("object", "sample", "scale", "hand", "cage"))]
+    tasks = [Task("verify", label, {**section, "seed": derive_seed(*identity)}, {"grasp": synth, "parts": decompose})]
+    for r in range(2, params.verify.replicates + 1):
+        tasks.append(Task("verify", {**label, "replicate": r}, {**section, "seed": derive_seed(*identity, r)},
+                          {"grasp": synth, "parts": decompose}))
+    return tasks
+
+
 def build_graph(params: Params, base: Path) -> list[Task]:
     """All tasks of the experiment, inputs before the tasks that read them."""
     exp = params.experiment
@@ -82,15 +97,12 @@ def build_graph(params: Params, base: Path) -> list[Task]:
                                      {**params.synthesize.model_dump(), **params.simulation.model_dump(),
                                       **({"hand_sha256": hand_keys[hand]} if hand in hand_keys else {})},
                                      {"scores": scores, "mesh": remesh, "original": load, "parts": decompose})
-                        verify = Task("verify", label,
-                                      {**params.verify.model_dump(),
-                                       "seed": derive_seed(exp.seed, "verify", obj, k, s, hand, cage)},
-                                      {"grasp": synth, "parts": decompose})
+                        verifies = verify_tasks(params, label, synth, decompose)
                         certify = Task("certify", label,
                                        {**params.certify.model_dump(),
                                         "seed": derive_seed(exp.seed, "certify", obj, k, s, hand, cage)},
                                        {"grasp": synth, "parts": decompose})
-                        tasks += [synth, verify, certify]
+                        tasks += [synth, *verifies, certify]
     results = {task.name: task for task in tasks if task.stage in ("scores", "verify", "certify")}
     tasks.append(Task("aggregate", {}, {**params.aggregate.model_dump(), "objects": list(exp.objects),
                                         "samples": exp.samples, "sigma": params.noise.sigma,  # for the caption

@@ -240,6 +240,9 @@ class VerifyParams(_Section):
     stop: Literal["decided", "end"] = Field(
         "decided", description="decided: stop simulating at the step the verdict is certain (the object touched the "
         "floor, or is below the hand's reach for good; the same passed as end); end: every step, as the paper")
+    replicates: int = Field(1, ge=1, le=100, description="shake every grasp this many times, each with its own "
+                            "random rotations (replicate 1 is Table I's verdict; more: results.csv counts the passes, "
+                            "replicates.csv and replicates.md the agreement). Not in verify's key: the graph's")
 
 
 class CertifyParams(_Section):

@@ -18,7 +18,7 @@ from geocage.workflow.cache import PROJECT_ROOT, Store, Task
 
 REPORT_FILES = ("results.csv", "timings.csv", "table1.csv", "table1.tex", "table1.txt", "table1.png",
                 "table1_vs_paper.md", "success_by_scale.png", "paper_comparison.png", "certificate.md",
-                "certificate.png")
+                "certificate.png", "replicates.csv", "replicates.md")
 
 
 def publish_reports(tasks: list[Task], store: Store, reports: Path) -> list[Path]:

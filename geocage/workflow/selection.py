@@ -5,7 +5,14 @@ from __future__ import annotations
 
 from geocage.workflow.cache import Task
 
-LABEL_KEYS = ("object", "sample", "scale", "hand", "cage")
+LABEL_KEYS = ("object", "sample", "scale", "hand", "cage", "replicate")
+
+
+def label_of(task: Task, name: str):
+    """A task's label ``name``, or None; a verify task without ``replicate`` is replicate 1."""
+    if name == "replicate" and task.stage == "verify":
+        return task.label.get("replicate", 1)
+    return task.label.get(name)
 
 
 def parse_where(text: str) -> dict[str, set[str]]:
@@ -49,13 +56,14 @@ def select(tasks: list[Task], until: str | None = None, only: str | None = None,
         chosen = list(tasks)
     if where:
         for name, values in where.items():
-            have = {label_text(t.label[name]) for t in chosen if name in t.label}
+            have = {label_text(label_of(t, name)) for t in chosen if label_of(t, name) is not None}
             unknown = sorted(values - have)
             if unknown:
                 raise ValueError(f"--where {name}={'|'.join(sorted(values))}: no task has {name} "
                                  f"{', '.join(unknown)} (there are: {', '.join(sorted(have)) or 'none'})")
         chosen = [t for t in chosen
-                  if all(name in t.label and label_text(t.label[name]) in values for name, values in where.items())]
+                  if all(label_of(t, name) is not None and label_text(label_of(t, name)) in values
+                         for name, values in where.items())]
     if only:
         return chosen
     if not until and not where:
