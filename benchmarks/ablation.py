@@ -17,6 +17,7 @@ sys.path.insert(0, str(ROOT))
 from geocage.workflow.cache import Store  # noqa: E402
 from geocage.workflow.graph import build_graph  # noqa: E402
 from geocage.workflow.params import load_params  # noqa: E402
+from geocage.workflow.selection import parse_where, select  # noqa: E402
 
 
 def ablation_parser(doc: str) -> argparse.ArgumentParser:
@@ -44,12 +45,16 @@ def run_pipeline(params, store, reports, jobs: int, *overrides: str, until: str 
     subprocess.run(command, check=True, cwd=ROOT)
 
 
-def verify_table(params: Path, store: Store, overrides: list[str], hands=None) -> pd.DataFrame:
+def verify_table(params: Path, store: Store, overrides: list[str], hands=None, where: str | None = None) -> pd.DataFrame:
     """Every verify task's label, passed and fell under the params with ``overrides`` (``-P``
-    strings), read from the store (the tasks must have run); only ``hands`` (names) if given."""
+    strings), read from the store (the tasks must have run); only ``hands`` (names) and the
+    tasks ``where`` selects (pipeline.py's ``--where``) if given."""
     loaded, base = load_params(params, overrides)
+    tasks = build_graph(loaded, base)
+    if where:
+        tasks = select(tasks, until="verify", where=parse_where(where))
     rows = []
-    for task in build_graph(loaded, base):
+    for task in tasks:
         if task.stage != "verify" or (hands is not None and task.label["hand"] not in hands):
             continue
         if store.check(task.stage, task.key) is not None:

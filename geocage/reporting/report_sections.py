@@ -1,0 +1,358 @@
+"""The sections and figures of a generated report (geocage.reporting.report): each a
+function of the folder's data, returning Markdown or a dict of named figures."""
+
+from __future__ import annotations
+
+import json
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from geocage.reporting.replicates import disagreement, grasp_fractions, variance_split
+from geocage.reporting.stats import ALPHA, against_paper, mcnemar_test, paired_tests, pooled_tests, verdict_counts
+from geocage.reporting.tables import HAND_TITLES
+
+LABELS = ["object", "scale", "sample", "hand", "cage"]
+CAGE = {"S2": "S²", "S1": "S¹"}
+
+
+def percent(k: int, n: int) -> str:
+    return f"{100 * k / n:.1f} %" if n else "–"
+
+
+def p_text(p: float) -> str:
+    """A p-value as the reports print it: 3 significant digits, ``< 0.001`` below."""
+    if p is None or not np.isfinite(p):
+        return "–"
+    return "< 0.001" if p < 0.001 else f"{p:.3f}"
+
+
+def p_is(p: float, name: str = "p") -> str:
+    """``p = 0.033`` or ``p < 0.001``."""
+    text = p_text(p)
+    return f"{name} {text}" if text.startswith("<") else f"{name} = {text}"
+
+
+def hand_name(hand: str) -> str:
+    return HAND_TITLES.get(hand, hand)
+
+
+def _duration(start: str, end: str) -> str:
+    seconds = int((datetime.fromisoformat(end) - datetime.fromisoformat(start)).total_seconds())
+    hours, rest = divmod(seconds, 3600)
+    return (f"{hours} h " if hours else "") + f"{rest // 60} min {rest % 60} s"
+
+
+def _command(run: dict) -> str:
+    """The run's pipeline.py command with what does not change its results left out."""
+    words, skip = ["python", "pipeline.py"], {"--store", "--reports", "--jobs", "-j", "--scheduler"}
+    command, i = run["command"][1:], 0
+    while i < len(command):
+        word = command[i]
+        if word in skip:
+            i += 2
+            continue
+        if word == "--params":  # as given from the project's root: params.yaml, params/extra.yaml
+            path = Path(command[i + 1])
+            words += [word, "/".join(path.parts[-2:]) if path.parent.name == "params" else path.name]
+            i += 2
+            continue
+        if word != "--no-progress":
+            words.append(word)
+        i += 1
+    return " ".join(words)
+
+
+def provenance(data) -> dict[str, str]:
+    run = data.run
+    git = run.get("git", {})
+    commit = git.get("commit") or "unknown"
+    return {"commit": commit[:7], "commit_full": commit,
+            "dirty": " (with uncommitted changes to reports or docs)" if git.get("dirty") else "",
+            "finished": run["finished"][:16].replace("T", " ") + " UTC",
+            "wall_time": _duration(run["started"], run["finished"]),
+            "params_sha256": run["params_sha256"][:12], "command": _command(run),
+            "cpu": f"{run['environment'].get('cpu', '?')}, {run['environment'].get('cores', '?')} cores",
+            "grasps": str(len(data.grasps)), "rows": str(len(data.results))}
+
+
+def _hand_keys(cells: pd.DataFrame) -> list[tuple[str, str]]:
+    return list(dict.fromkeys(zip(cells["hand"], cells["cage"])))
+
+
+def summary_figures(data) -> dict[str, str]:
+    """Named figures for the templates' prose: per hand and cage (``<hand>_<cage>``) our mean
+    success, the paper's, CMH p and odds ratio; and how many cells differ."""
+    out = {}
+    cells, pooled = data.cells, data.pooled
+    for row in pooled.itertuples(index=False):
+        key = f"{row.hand}_{row.cage}"
+        out[f"ours_{key}"], out[f"paper_{key}"] = percent(row.ours, row.n), percent(row.paper, row.paper_n)
+        out[f"counts_{key}"] = f"{row.ours} of {row.n} against {row.paper} of {row.paper_n}"
+        out[f"cmh_p_{key}"], out[f"odds_{key}"] = p_text(row.p), f"{row.odds_ratio:.2f}"
+    significant, corrected = cells["p"] < ALPHA, cells["q"] < ALPHA
+    out.update({"cells": str(len(cells)), "cells_p": str(int(significant.sum())),
+                "cells_q": str(int(corrected.sum())),
+                "cells_p_below": str(int((significant & (cells["direction"] == "below")).sum())),
+                "cells_p_above": str(int((significant & (cells["direction"] == "above")).sum())),
+                "cells_q_below": str(int((corrected & (cells["direction"] == "below")).sum())),
+                "cells_q_above": str(int((corrected & (cells["direction"] == "above")).sum())),
+                "paper_k": str(int(cells["paper_n"].iloc[0])) if len(cells) else "10",
+                "our_k": str(int(cells["n"].max())) if len(cells) else "–"})
+    out["chance_cells"] = f"{ALPHA * len(cells):.0f}"
+    for obj, part in data.results.groupby("object", sort=False):  # genus of the noisy remeshes
+        low, high = int(part["genus"].min()), int(part["genus"].max())
+        out[f"genus_{obj}"] = f"{low}" if low == high else f"{low}–{high}"
+    k = int(cells["paper_n"].iloc[0]) if len(cells) else 10
+    out["min_detectable"] = f"{min_detectable(k, k)} points"
+    out["pooled_reading"] = pooled_reading(pooled)
+    for name, (verdicts, _) in data.ablations.items():  # the variant pooled against the paper
+        variant = pooled_tests(against_paper(verdict_counts(verdicts, "variant"), data.paper))
+        for row in variant.itertuples(index=False):
+            out[f"{name}_{row.hand}_{row.cage}"] = percent(row.ours, row.n)
+            out[f"{name}_cmh_p_{row.hand}_{row.cage}"] = p_text(row.p)
+    return out
+
+
+def min_detectable(n_a: int, n_b: int) -> int:
+    """The smallest difference of rates, in percentage points, that Fisher's exact test finds at
+    p < 0.05 between passes / n_a and passes / n_b (the best case: one side at 0 or 100 %)."""
+    from geocage.reporting.stats import fisher_p
+
+    best = 100
+    for a in range(n_a + 1):
+        for b in range(n_b + 1):
+            if fisher_p(a, n_a, b, n_b) < ALPHA:
+                best = min(best, round(abs(100 * a / n_a - 100 * b / n_b)))
+    return best
+
+
+def pooled_reading(pooled: pd.DataFrame) -> str:
+    """One sentence per direction: the hands whose pooled success is below or above the
+    paper's at p < 0.05 (CMH), and those where no difference is detectable."""
+    if pooled.empty:
+        return ""
+    def name(r):
+        return (f"{hand_name(r.hand)} {CAGE[r.cage]} ({percent(r.ours, r.n)} against {percent(r.paper, r.paper_n)}, "
+                f"{p_is(r.p)})")
+    below = [name(r) for r in pooled.itertuples() if r.p < ALPHA and r.ours / r.n < r.paper / r.paper_n]
+    above = [name(r) for r in pooled.itertuples() if r.p < ALPHA and r.ours / r.n > r.paper / r.paper_n]
+    same = [name(r) for r in pooled.itertuples() if not r.p < ALPHA]
+    parts = []
+    if below:
+        parts.append("Below the paper's, pooled over the cells: " + "; ".join(below) + ".")
+    if above:
+        parts.append("Above it: " + "; ".join(above) + ".")
+    if same:
+        parts.append("No difference detectable at these sample sizes: " + "; ".join(same) + ".")
+    return " ".join(parts)
+
+
+def _mark(row) -> str:
+    """``**`` round a cell different from the paper's after Benjamini–Hochberg, † at p < 0.05 only."""
+    text = f"{100 * row.ours / row.n:.0f} / {100 * row.paper / row.paper_n:.0f}"
+    if row.q < ALPHA:
+        return f"**{text}**"
+    return text + " †" if row.p < ALPHA else text
+
+
+def cell_table(data) -> str:
+    """Every cell: ours / paper in percent, marked where the tests say they differ."""
+    cells = data.cells
+    if cells.empty:
+        return "(no cell of this run is in the paper's Table I)"
+    keys = _hand_keys(cells)
+    header = ["object", "scale"] + [f"{hand_name(h)} {CAGE[c]}" for h, c in keys]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    indexed = cells.set_index(["object", "scale", "hand", "cage"])
+    for obj, scale in dict.fromkeys(zip(cells["object"], cells["scale"])):
+        entries = []
+        for hand, cage in keys:
+            entries.append(_mark(indexed.loc[(obj, scale, hand, cage)]) if (obj, scale, hand, cage) in indexed.index
+                           else "–")
+        lines.append(f"| {obj} | {scale:g} | " + " | ".join(entries) + " |")
+    return "\n".join(lines)
+
+
+def score_table(data) -> str:
+    """Curvature and winding columns, ours against the paper's (mean ± std over the samples)."""
+    merged = data.table.merge(data.paper, on=["object", "scale"], how="left", suffixes=("", "_paper"))
+    lines = ["| object | scale | S/π ours | S/π paper | W/π ours | W/π ours, paper-literal | W/π paper |",
+             "|---|---|---|---|---|---|---|"]
+
+    def paper_value(row, name):
+        mean = row.get(f"{name}_mean_paper")
+        return "–" if pd.isna(mean) else f"{mean:.2f} ± {row[f'{name}_std_paper']:.2f}"
+
+    for _, r in merged.iterrows():
+        lines.append(f"| {r['object']} | {r['scale']:g} | {r['sphere_score_pi_mean']:.2f} ± "
+                     f"{r['sphere_score_pi_std']:.2f} | {paper_value(r, 'sphere_score_pi')} | "
+                     f"{r['winding_pi_mean']:.2f} ± {r['winding_pi_std']:.2f} | {r['winding_paper_pi_mean']:.2f} ± "
+                     f"{r['winding_paper_pi_std']:.2f} | {paper_value(r, 'winding_pi')} |")
+    return "\n".join(lines)
+
+
+def pooled_table(data) -> str:
+    if data.pooled.empty:
+        return "(no cell of this run is in the paper's Table I)"
+    lines = ["| cage | hand | cells | ours | paper | CMH p | MH odds ratio |", "|---|---|---|---|---|---|---|"]
+    for r in data.pooled.itertuples(index=False):
+        lines.append(f"| {CAGE[r.cage]} | {hand_name(r.hand)} | {r.cells} | {percent(r.ours, r.n)} ({r.ours}/{r.n}) | "
+                     f"{percent(r.paper, r.paper_n)} ({r.paper}/{r.paper_n}) | {p_text(r.p)} | {r.odds_ratio:.2f} |")
+    return "\n".join(lines)
+
+
+def _cell_line(r) -> str:
+    return (f"- {hand_name(r.hand)}, {CAGE[r.cage]}, {r.object} at scale {r.scale:g}: {r.ours}/{r.n} against "
+            f"{r.paper}/{r.paper_n} ({p_is(r.p)}, {p_is(r.q, 'q')})")
+
+
+def differences(data) -> str:
+    """The cells different after Benjamini–Hochberg, both directions; then those at p < 0.05 only."""
+    cells = data.cells
+    if cells.empty:
+        return "(no cell of this run is in the paper's Table I)"
+    lines = []
+    for direction, words in (("below", "below the paper"), ("above", "above the paper")):
+        chosen = cells[(cells["q"] < ALPHA) & (cells["direction"] == direction)]
+        lines += [f"**{words.capitalize()} after Benjamini–Hochberg** ({len(chosen)}):", ""]
+        lines += [_cell_line(r) for r in chosen.itertuples(index=False)] or ["- none"]
+        lines.append("")
+    loose = cells[(cells["p"] < ALPHA) & ~(cells["q"] < ALPHA)]
+    lines += [f"**At p < 0.05 before correction only** ({len(loose)}; across {len(cells)} tests about "
+              f"{ALPHA * len(cells):.0f} such cells are expected by chance alone):", ""]
+    lines += [_cell_line(r) for r in loose.itertuples(index=False)] or ["- none"]
+    return "\n".join(lines)
+
+
+def _paired_rows(table: pd.DataFrame, a: str, b: str, a_name: str, b_name: str) -> list[str]:
+    tests = paired_tests(table, a, b)
+    lines = [f"| cage | hand | grasps | {a_name} | {b_name} | {a_name} only | {b_name} only | McNemar p |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in tests.itertuples(index=False):
+        cage, hand = ("all", "all") if r.hand == "all" else (CAGE[r.cage], hand_name(r.hand))
+        lines.append(f"| {cage} | {hand} | {r.grasps} | {r.a} | {r.b} | {r.a_only} | {r.b_only} | {p_text(r.p)} |")
+    return lines
+
+
+def ablations(data) -> str:
+    """Each paired ablation: what changed, and McNemar's test per hand and cage."""
+    if not data.ablations:
+        return "(no paired ablation in this folder's ablations/)"
+    lines = []
+    for name, (verdicts, info) in data.ablations.items():
+        where = f", only `--where {info['where']}`" if info.get("where") else ""
+        walls = info.get("wall_s", {})
+        lines += [f"### {name}", "",
+                  f"`{' '.join('-P ' + o for o in info['overrides'])}` against the params as they are "
+                  f"({info['params']}{where}): {info['grasps']} grasps, commit {info['commit'][:7]}"
+                  f"{' (uncommitted changes)' if info.get('dirty') else ''}; wall time "
+                  f"{walls.get('variant', '?')} s for the variant's tasks.", ""]
+        lines += _paired_rows(verdicts, "baseline", "variant", "params", "variant")
+        lines.append("")
+    return "\n".join(lines).rstrip()
+
+
+def replicates(data) -> str:
+    """The replicate shakes' agreement (if the folder has a replicates/ run)."""
+    if data.shakes is None:
+        return "(no replicate run in replicates/)"
+    fractions = grasp_fractions(data.shakes)
+    r_max = int(fractions["shakes"].max())
+    split = variance_split(fractions, ["hand", "cage"]).merge(disagreement(data.shakes), on=["hand", "cage", "grasps"])
+    run = data.shakes_run or {}
+    lines = [f"Every grasp of this run shaken {r_max} times with independent rotation seeds "
+             f"(`-P verify.replicates={r_max}`; replicate 1 is the verdict above), commit "
+             f"{run.get('git', {}).get('commit', '?')[:7]}, {_duration(run['started'], run['finished'])} wall"
+             if run else f"Every grasp shaken {r_max} times.", "",
+             "| cage | hand | grasps | mean pass fraction | grasps with mixed verdicts | one shake against the "
+             "majority | replicate 1 against the majority | variance within grasps |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in split.itertuples(index=False):
+        lines.append(f"| {CAGE[r.cage]} | {hand_name(r.hand)} | {r.grasps} | {100 * r.mean:.1f} % | {r.mixed} | "
+                     f"{_share(r.any_shake)} | {_share(r.first_shake)} | {_share(r.within_share)} |")
+    return "\n".join(lines)
+
+
+def _share(value) -> str:
+    return "–" if value is None or not np.isfinite(value) else f"{100 * value:.1f} %"
+
+
+def hosts(data) -> str:
+    """This run's verdicts against another machine's of the same tasks: McNemar, and the flips."""
+    if not data.hosts:
+        return "(no other host's verdicts in hosts/)"
+    lines = []
+    mine = data.grasps[LABELS + ["passed"]]
+    for name, (theirs, info) in data.hosts.items():
+        paired = mine.merge(theirs[LABELS + ["passed"]], on=LABELS, suffixes=("_here", "_there"))
+        flips = paired[paired["passed_here"] != paired["passed_there"]]
+        counts = verdict_counts(paired, "passed_here").merge(verdict_counts(paired, "passed_there"),
+                                                              on=["hand", "cage", "object", "scale"])
+        moved = counts[counts["ours_x"] != counts["ours_y"]]
+        test = mcnemar_test(paired["passed_here"], paired["passed_there"])
+        lines += [f"### {name}", "", f"{info.get('description', '')} ({len(paired)} grasps paired). "
+                  f"{len(flips)} verdicts differ: {test['a_only']} pass here only, {test['b_only']} there only "
+                  f"(McNemar {p_is(test['p'])}); {len(moved)} cells move:", ""]
+        lines += [f"- {hand_name(r.hand)}, {CAGE[r.cage]}, {r.object} at scale {r.scale:g}: {r.ours_y}/{r.n_y} there, "
+                  f"{r.ours_x}/{r.n_x} here" for r in moved.itertuples(index=False)] or ["- none"]
+        lines.append("")
+    return "\n".join(lines).rstrip()
+
+
+def gallery(data, captions_file: Path) -> str:
+    """A picture for each cell below the paper at p < 0.05 that has one in figures/failures/."""
+    captions = json.loads(captions_file.read_text()) if captions_file.is_file() else {}
+    below = data.cells[(data.cells["p"] < ALPHA) & (data.cells["direction"] == "below")]
+    rows, missing = [], []
+    for r in below.itertuples(index=False):
+        picture = f"figures/failures/{r.hand}_{r.cage}_{r.object}_s{r.scale:g}.png"
+        if (data.folder / picture).is_file():
+            rows.append(f"| [{hand_name(r.hand)}, {CAGE[r.cage]}, {r.object}, scale {r.scale:g}]({picture}) | "
+                        f"{r.ours}/{r.n} against {r.paper}/{r.paper_n} ({p_is(r.p)}) | "
+                        f"{captions.get(Path(picture).name, '')} |")
+        elif (data.folder / f"figures/failure_{r.hand}_{r.cage}_{r.object}_s{r.scale:g}.png").is_file():
+            rows.append(f"| {hand_name(r.hand)}, {CAGE[r.cage]}, {r.object}, scale {r.scale:g} | {r.ours}/{r.n} against "
+                        f"{r.paper}/{r.paper_n} ({p_is(r.p)}) | above |")
+        else:
+            missing.append(f"{hand_name(r.hand)} {CAGE[r.cage]} {r.object} {r.scale:g}")
+    if not rows and not missing:
+        return "(no cell below the paper at p < 0.05)"
+    lines = ["| cell | ours / paper | what the picture shows |", "|---|---|---|"] + rows if rows else []
+    if missing:
+        lines += ["", "No picture yet: " + "; ".join(missing) + "."]
+    return "\n".join(lines)
+
+
+def objects_table(data) -> str:
+    """Per cage, passes / grasps per object (scales and samples pooled) and hand."""
+    grasps = data.grasps
+    lines = []
+    for cage in ("S2", "S1"):
+        rows = grasps[grasps["cage"] == cage]
+        if rows.empty:
+            continue
+        named = data.run["params"].get("hands", {}).get(cage, [])  # the params' order, then any other
+        hands = [h for h in named if (rows["hand"] == h).any()] + sorted(set(rows["hand"]) - set(named))
+        lines += [f"**{CAGE[cage]}**, passes / grasps", "", "| object | " + " | ".join(hand_name(h) for h in hands)
+                  + " |", "|---|" + "---|" * len(hands)]
+        for obj, part in rows.groupby("object", sort=False):
+            entries = [f"{int(part[part.hand == h].passed.sum())}/{int((part.hand == h).sum())}" for h in hands]
+            lines.append(f"| {obj} | " + " | ".join(entries) + " |")
+        lines.append("")
+    return "\n".join(lines).rstrip()
+
+
+def headline(data, begin: str, end: str) -> str:
+    """The README's generated block: per hand and cage, ours against the paper's, and the tests."""
+    lines = [begin, "", "| cage | hand | ours | paper | CMH p |", "|---|---|---|---|---|"]
+    for r in data.pooled.itertuples(index=False):
+        lines.append(f"| {CAGE[r.cage]} | {hand_name(r.hand)} | {percent(r.ours, r.n)} | {percent(r.paper, r.paper_n)} "
+                     f"| {p_text(r.p)} |")
+    cells = data.cells
+    lines += ["", f"Of the {len(cells)} success cells, {int((cells['p'] < ALPHA).sum())} differ from the paper's at "
+              f"p < 0.05 by Fisher's exact test and {int((cells['q'] < ALPHA).sum())} after Benjamini–Hochberg "
+              f"(reports/table1.csv of commit {data.run['git']['commit'][:7]}).", "", end]
+    return "\n".join(lines)
