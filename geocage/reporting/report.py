@@ -82,9 +82,11 @@ def figures(data: ReportData) -> dict[str, str]:
     out["differences"] = sections.differences(data)
     out["ablations"] = sections.ablations(data)
     out["replicates"] = sections.replicates(data)
+    out["replicate_cells"] = sections.replicate_cells(data)
     out["hosts"] = sections.hosts(data)
     out["gallery"] = sections.gallery(data, TEMPLATES / "failure_captions.json")
     out["objects_table"] = sections.objects_table(data)
+    out["heldout_table"] = sections.heldout_table(data)
     return out
 
 

@@ -108,11 +108,31 @@ def summary_figures(data) -> dict[str, str]:
     k = int(cells["paper_n"].iloc[0]) if len(cells) else 10
     out["min_detectable"] = f"{min_detectable(k, k)} points"
     out["pooled_reading"] = pooled_reading(pooled)
-    for name, (verdicts, _) in data.ablations.items():  # the variant pooled against the paper
-        variant = pooled_tests(against_paper(verdict_counts(verdicts, "variant"), data.paper))
-        for row in variant.itertuples(index=False):
-            out[f"{name}_{row.hand}_{row.cage}"] = percent(row.ours, row.n)
-            out[f"{name}_cmh_p_{row.hand}_{row.cage}"] = p_text(row.p)
+    for name, (verdicts, _) in data.ablations.items():
+        out.update(ablation_figures(name, verdicts, data.paper))
+    return out
+
+
+def ablation_figures(name: str, verdicts: pd.DataFrame, paper: pd.DataFrame) -> dict[str, str]:
+    """An ablation's figures: per hand and cage the variant's success (``NAME_<hand>_<cage>``)
+    and its CMH p against the paper (``NAME_cmh_p_<hand>_<cage>``); over the hands other than
+    the net, both sides against the paper (``NAME_hands_baseline``, ``NAME_hands_variant``);
+    and McNemar over all its grasps (``NAME_mcnemar``)."""
+    out = {}
+    for side in ("baseline", "variant"):
+        cells = against_paper(verdict_counts(verdicts, side), paper)
+        for row in pooled_tests(cells).itertuples(index=False):
+            prefix = name if side == "variant" else f"{name}_baseline"
+            out[f"{prefix}_{row.hand}_{row.cage}"] = percent(row.ours, row.n)
+            out[f"{prefix}_cmh_p_{row.hand}_{row.cage}"] = p_text(row.p)
+        hands = cells[cells["hand"] != "net"].assign(hand="hands", cage="all")
+        if len(hands):
+            r = next(pooled_tests(hands).itertuples(index=False))
+            out[f"{name}_hands_{side}"] = (f"{r.ours} of {r.n} ({percent(r.ours, r.n)}) against the paper's {r.paper} "
+                                           f"of {r.paper_n} ({percent(r.paper, r.paper_n)}; CMH {p_is(r.p)})")
+    test = mcnemar_test(verdicts["baseline"], verdicts["variant"])
+    out[f"{name}_mcnemar"] = (f"of {test['grasps']} grasps {test['b_only']} pass only with the variant and "
+                              f"{test['a_only']} only without it (McNemar {p_is(test['p'])})")
     return out
 
 
@@ -227,8 +247,22 @@ def differences(data) -> str:
     return "\n".join(lines)
 
 
-def _paired_rows(table: pd.DataFrame, a: str, b: str, a_name: str, b_name: str) -> list[str]:
-    tests = paired_tests(table, a, b)
+def in_hand_order(frame: pd.DataFrame, run: dict) -> pd.DataFrame:
+    """Rows with ``hand`` and ``cage`` in the reports' order: S² first, hands as the run's
+    params list them (others by name after them, ``all`` last)."""
+    hands = run["params"].get("hands", {})
+
+    def key(row):
+        named = hands.get(row["cage"], [])
+        return ({"S2": 0, "S1": 1}.get(row["cage"], 2),
+                named.index(row["hand"]) if row["hand"] in named else len(named), str(row["hand"]))
+
+    order = sorted(range(len(frame)), key=lambda i: key(frame.iloc[i]))
+    return frame.iloc[order].reset_index(drop=True)
+
+
+def _paired_rows(table: pd.DataFrame, a: str, b: str, a_name: str, b_name: str, run: dict) -> list[str]:
+    tests = in_hand_order(paired_tests(table, a, b), run)
     lines = [f"| cage | hand | grasps | {a_name} | {b_name} | {a_name} only | {b_name} only | McNemar p |",
              "|---|---|---|---|---|---|---|---|"]
     for r in tests.itertuples(index=False):
@@ -250,7 +284,7 @@ def ablations(data) -> str:
                   f"({info['params']}{where}): {info['grasps']} grasps, commit {info['commit'][:7]}"
                   f"{' (uncommitted changes)' if info.get('dirty') else ''}; wall time "
                   f"{walls.get('variant', '?')} s for the variant's tasks.", ""]
-        lines += _paired_rows(verdicts, "baseline", "variant", "params", "variant")
+        lines += _paired_rows(verdicts, "baseline", "variant", "params", "variant", data.run)
         lines.append("")
     return "\n".join(lines).rstrip()
 
@@ -262,6 +296,7 @@ def replicates(data) -> str:
     fractions = grasp_fractions(data.shakes)
     r_max = int(fractions["shakes"].max())
     split = variance_split(fractions, ["hand", "cage"]).merge(disagreement(data.shakes), on=["hand", "cage", "grasps"])
+    split = in_hand_order(split, data.run)
     run = data.shakes_run or {}
     lines = [f"Every grasp of this run shaken {r_max} times with independent rotation seeds "
              f"(`-P verify.replicates={r_max}`; replicate 1 is the verdict above), commit "
@@ -273,6 +308,31 @@ def replicates(data) -> str:
     for r in split.itertuples(index=False):
         lines.append(f"| {CAGE[r.cage]} | {hand_name(r.hand)} | {r.grasps} | {100 * r.mean:.1f} % | {r.mixed} | "
                      f"{_share(r.any_shake)} | {_share(r.first_shake)} | {_share(r.within_share)} |")
+    return "\n".join(lines)
+
+
+def replicate_cells(data) -> str:
+    """Per cell: the mean pass fraction of its grasps over the R shakes, and the share of the
+    single shake's variance that lies within grasps (between their shakes)."""
+    if data.shakes is None:
+        return ""
+    fractions = grasp_fractions(data.shakes)
+    cells = variance_split(fractions, ["hand", "cage", "object", "scale"])
+    keys = [(r["hand"], r["cage"]) for _, r in in_hand_order(cells[["hand", "cage"]].drop_duplicates(),
+                                                              data.run).iterrows()]
+    indexed = cells.set_index(["object", "scale", "hand", "cage"])
+    header = ["object", "scale"] + [f"{hand_name(h)} {CAGE[c]}" for h, c in keys]
+    lines = ["Per cell: mean pass fraction over the shakes, and (after the slash) the share of the variance "
+             "within grasps; – where every shake of every grasp agrees.", "",
+             "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    order = {name: i for i, name in enumerate(data.run["params"]["experiment"].get("objects", []))}
+    for obj, scale in sorted(dict.fromkeys(zip(cells["object"], cells["scale"])),
+                             key=lambda cell: (order.get(cell[0], len(order)), cell[0], cell[1])):
+        entries = []
+        for hand, cage in keys:
+            r = indexed.loc[(obj, scale, hand, cage)]
+            entries.append(f"{100 * r['mean']:.0f} / {_share(r['within_share'])}")
+        lines.append(f"| {obj} | {scale:g} | " + " | ".join(entries) + " |")
     return "\n".join(lines)
 
 
@@ -338,11 +398,35 @@ def objects_table(data) -> str:
         hands = [h for h in named if (rows["hand"] == h).any()] + sorted(set(rows["hand"]) - set(named))
         lines += [f"**{CAGE[cage]}**, passes / grasps", "", "| object | " + " | ".join(hand_name(h) for h in hands)
                   + " |", "|---|" + "---|" * len(hands)]
-        for obj, part in rows.groupby("object", sort=False):
+        order = {name: i for i, name in enumerate(data.run["params"]["experiment"].get("objects", []))}
+        for obj, part in sorted(rows.groupby("object", sort=False), key=lambda item: order.get(item[0], len(order))):
             entries = [f"{int(part[part.hand == h].passed.sum())}/{int((part.hand == h).sum())}" for h in hands]
             lines.append(f"| {obj} | " + " | ".join(entries) + " |")
         lines.append("")
     return "\n".join(lines).rstrip()
+
+
+def heldout_table(data) -> str:
+    """Per hand and cage: success on the paper's objects (those its choices were tuned on)
+    against the other objects of this experiment, with Fisher's exact test on the pooled counts."""
+    from geocage.reporting.stats import fisher_p
+
+    grasps = data.grasps
+    tuned = grasps["object"].isin(set(data.paper["object"]))
+    if tuned.all() or not tuned.any():
+        return "(this experiment has no objects beside the paper's, or none of them)"
+    lines = ["| cage | hand | the paper's objects | the other objects | Fisher p |", "|---|---|---|---|---|"]
+    for cage in ("S2", "S1"):
+        named = data.run["params"].get("hands", {}).get(cage, [])
+        for hand in named:
+            rows = grasps[(grasps["cage"] == cage) & (grasps["hand"] == hand)]
+            if rows.empty:
+                continue
+            a, b = rows[tuned.loc[rows.index]], rows[~tuned.loc[rows.index]]
+            ka, kb = int(a["passed"].sum()), int(b["passed"].sum())
+            lines.append(f"| {CAGE[cage]} | {hand_name(hand)} | {percent(ka, len(a))} ({ka}/{len(a)}) | "
+                         f"{percent(kb, len(b))} ({kb}/{len(b)}) | {p_text(fisher_p(ka, len(a), kb, len(b)))} |")
+    return "\n".join(lines)
 
 
 def headline(data, begin: str, end: str) -> str:
