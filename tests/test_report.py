@@ -27,20 +27,25 @@ def test_committed_report_is_what_its_data_generate(folder):
 
 def test_readme_headline_is_what_table1_gives():
     data = report.ReportData(ROOT / "reports")
-    block = report.readme_headline((ROOT / "README.md").read_text())
-    assert block, "README.md has no generated headline block"
-    assert block == report.headline(data), "README.md's headline drifted from reports/: run python -m " \
-                                           "geocage.reporting.report"
+    text = (ROOT / "README.md").read_text()
+    assert report.readme_headline(text), "README.md has no generated headline block"
+    assert report.headline_is_current(text, data), \
+        "README.md's headline drifted from reports/: run python -m geocage.reporting.report"
 
 
-def test_a_changed_headline_figure_is_caught():
-    """The check above fails when one figure of the block is edited by hand."""
+@pytest.mark.parametrize("row", range(8))
+def test_a_changed_headline_figure_is_caught(row):
+    """The check above fails when any one figure of the README's block is edited by hand."""
     data = report.ReportData(ROOT / "reports")
-    block = report.headline(data)
-    row = next(line for line in block.splitlines() if line.startswith("| S"))
-    figure = row.split("|")[3].strip()  # "72.5 %"
-    edited = block.replace(row, row.replace(figure, "99.9 %", 1))
-    assert edited != block and edited != report.headline(data)
+    text = (ROOT / "README.md").read_text()
+    block = report.readme_headline(text)
+    line = [line for line in block.splitlines() if line.startswith("| S")][row]
+    for column in (3, 4, 5):  # ours, paper, CMH p
+        figure = line.split("|")[column].strip()
+        edited = text.replace(line, line.replace(f"| {figure} |", "| 12.3 % |", 1), 1)
+        assert edited != text and not report.headline_is_current(edited, data), (line, figure)
+    counts = text.replace(" after Benjamini", " after  Benjamini", 1)
+    assert not report.headline_is_current(counts, data)
 
 
 def test_a_template_cannot_quote_a_figure_that_is_not_computed():

@@ -128,6 +128,11 @@ def readme_headline(readme_text: str) -> str:
     return readme_text[start:end + len(HEADLINE_END)]
 
 
+def headline_is_current(readme_text: str, data: ReportData) -> bool:
+    """Whether the README's headline block is exactly what ``data`` generate."""
+    return readme_headline(readme_text) == headline(data)
+
+
 def update_readme(readme: Path, data: ReportData) -> bool:
     """Replace the README's headline block by a fresh one; True if it changed."""
     text = readme.read_text()
