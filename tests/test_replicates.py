@@ -55,21 +55,39 @@ def _shakes(outcomes: dict) -> pd.DataFrame:
     return shake_table(rows)
 
 
-def test_variance_splits_exactly_into_within_and_between_grasps():
+def test_variance_components_are_the_one_way_anova_estimates():
     shakes = _shakes({(1, "a"): [1, 1, 0, 1, 1], (2, "a"): [0, 0, 0, 0, 1], (3, "a"): [1, 1, 1, 1, 1],
                       (1, "b"): [1, 1, 1, 1, 1], (2, "b"): [0, 0, 0, 0, 0]})
     fractions = grasp_fractions(shakes)
     cells = variance_split(fractions, ["hand", "cage", "object", "scale"]).set_index("hand")
-    y = shakes.groupby("hand")["passed"].mean()
-    for hand in ("a", "b"):  # law of total variance, population moments
-        assert cells.loc[hand, "within"] + cells.loc[hand, "between"] == pytest.approx(y[hand] * (1 - y[hand]))
     p = np.array([0.8, 0.2, 1.0])
-    assert cells.loc["a", "within"] == pytest.approx(np.mean(p * (1 - p)))
-    assert cells.loc["b", "within"] == 0 and cells.loc["b", "within_share"] == 0  # shakes agree, grasps differ
+    within = 5 / 4 * np.mean(p * (1 - p))
+    assert cells.loc["a", "within"] == pytest.approx(within)
+    assert cells.loc["a", "between"] == pytest.approx(np.var(p) - within / 5)
+    assert cells.loc["b", "within"] == 0 and cells.loc["b", "between"] == pytest.approx(0.25)
+    assert cells.loc["b", "within_share"] == 0  # shakes agree, grasps differ
     agree = disagreement(shakes).set_index("hand")
     assert agree.loc["a", "mixed"] == 2 and agree.loc["b", "mixed"] == 0
     assert agree.loc["a", "any_shake"] == pytest.approx(2 / 15)  # one dissent in each mixed grasp
     assert agree.loc["a", "first_shake"] == 0 and agree.loc["b", "any_shake"] == 0
+
+
+def test_variance_components_are_unbiased():
+    """Grasps that all pass with probability 1/2: everything is within grasps (the plug-in
+    p_k (1 - p_k) would put a fifth of it between them at R = 5)."""
+    rng = np.random.default_rng(3)
+    outcomes = {(k, f"cell{c}"): list(rng.random(5) < 0.5) for c in range(300) for k in range(10)}
+    cells = variance_split(grasp_fractions(_shakes(outcomes)), ["hand", "cage", "object", "scale"])
+    assert cells["within"].mean() == pytest.approx(0.25, abs=0.01)
+    assert cells["between"].mean() < 0.01
+
+
+def test_unequal_or_missing_shakes_are_refused():
+    with pytest.raises(ValueError, match="no replicate 1"):
+        grasp_fractions(_shakes({(1, "a"): [1, 0]}).query("replicate == 2"))
+    uneven = _shakes({(1, "a"): [1, 0, 1], (2, "a"): [1, 0]})
+    with pytest.raises(ValueError, match="the same R >= 2"):
+        variance_split(grasp_fractions(uneven), ["hand", "cage", "object", "scale"])
 
 
 def test_a_tie_has_no_majority():

@@ -97,3 +97,20 @@ def test_cmh_and_mcnemar():
     frame = pd.DataFrame({"hand": ["x"] * 10 + ["y"] * 10, "cage": "S2", "a": np.r_[a, a], "b": np.r_[b, a]})
     tests = paired_tests(frame, "a", "b").set_index("hand")
     assert tests.loc["y", "p"] == 1.0 and tests.loc["all", "a_only"] == 6
+
+
+def test_a_blank_verdict_is_an_error_not_a_pass(tmp_path):
+    import shutil
+
+    folder = tmp_path / "reports"
+    folder.mkdir()
+    for name in ("run.json", "results.csv", "table1.csv"):
+        shutil.copy(ROOT / "reports" / name, folder / name)
+    (folder / "hosts").mkdir()
+    (folder / "hosts" / "other.json").write_text('{"description": "x"}')
+    (folder / "hosts" / "other.csv").write_text("object,scale,sample,hand,cage,passed\ncup,1,1,net,S2,\n"
+                                                "cup,1,2,net,S2,True\n")
+    with pytest.raises(ValueError, match="other.csv, column 'passed': expected True/False"):
+        report.ReportData(folder)
+    with pytest.raises(ValueError, match="expected True/False"):
+        mcnemar_test(np.array(["False", "True"]), np.array([True, True]))

@@ -1,14 +1,17 @@
 """Replicate shakes (``verify.replicates`` > 1): how much of a verdict is the shake's luck.
 
 Every grasp is shaken R times with independent random rotations; replicate 1 is Table I's
-verdict. Per grasp the pass fraction p_k = (passes) / R; per cell (object, scale, hand,
-cage) the variance of the single-shake outcome y (0 or 1) splits exactly, by the law of
-total variance with population moments, into
+verdict. Per grasp the pass fraction p_k = (passes) / R. Per cell (object, scale, hand,
+cage) the single shake's outcome y (0 or 1) is read as a one-way random-effects model, a
+grasp's own pass probability varying between the cell's K grasps (noisy samples), and its
+two variance components are estimated without the bias of plugging in the p_k (one-way
+ANOVA, balanced: every grasp R shakes):
 
-    p(1 - p) = mean_k p_k (1 - p_k)  +  mean_k (p_k - p)^2,      p = mean_k p_k
-               (between shakes of one grasp)   (between noisy samples: the grasps)
+    within  = R / (R - 1) * mean_k p_k (1 - p_k)          (between shakes of one grasp)
+    between = max(0, var_k(p_k) - within / R)              (between the grasps)
 
-and per hand and cage the shares are those sums over its cells. A single shake
+with var_k the population variance over the K grasps; the *within share* is
+within / (within + between). Per hand and cage the components are summed over its cells. A single shake
 *disagrees with the majority* when its verdict differs from that of more than half of the
 grasp's R shakes (R odd; with R even a tie has no majority and is left out).
 """
@@ -44,6 +47,9 @@ def grasp_fractions(shakes: pd.DataFrame) -> pd.DataFrame:
     out["pass_fraction"] = out["shake_passes"] / out["shakes"]
     first = shakes[shakes["replicate"] == 1].set_index(GRASP)["passed"]
     out["first"] = first.reindex(pd.MultiIndex.from_frame(out[GRASP])).to_numpy()
+    if pd.isna(out["first"]).any():
+        missing = out[pd.isna(out["first"])].iloc[0]
+        raise ValueError(f"grasp {missing[GRASP].to_dict()} has no replicate 1 (Table I's shake)")
     twice = 2 * out["shake_passes"]
     out["majority"] = np.where(twice > out["shakes"], True, np.where(twice < out["shakes"], False, None))
     return out
@@ -60,14 +66,21 @@ def add_replicate_counts(results: pd.DataFrame, shakes: pd.DataFrame) -> pd.Data
 
 
 def variance_split(fractions: pd.DataFrame, by: list[str]) -> pd.DataFrame:
-    """Per group of ``by``: grasps, mean pass fraction, and the single shake's variance split
-    into ``within`` (between shakes of one grasp) and ``between`` (between grasps), with
-    ``within_share`` = within / (within + between) (NaN where a group's outcomes never vary)."""
+    """Per group of ``by``: grasps, mean pass fraction, and the single shake's variance
+    components (module doc) ``within`` (between shakes of one grasp) and ``between``
+    (between grasps), with ``within_share`` = within / (within + between) (NaN where a
+    group's outcomes never vary)."""
     cells = []
     for key, cell in fractions.groupby(CELL, sort=False):
         p = cell["pass_fraction"].to_numpy(float)
-        cells.append({**dict(zip(CELL, key)), "grasps": len(p), "mean": p.mean(),
-                      "within": float(np.mean(p * (1 - p))), "between": float(np.mean((p - p.mean()) ** 2))})
+        shakes = int(cell["shakes"].min())
+        if shakes != int(cell["shakes"].max()) or shakes < 2:
+            raise ValueError(f"cell {dict(zip(CELL, key))}: its grasps were shaken {sorted(set(cell['shakes']))} "
+                             "times; the variance split needs the same R >= 2 for every grasp")
+        within = shakes / (shakes - 1) * float(np.mean(p * (1 - p)))
+        between = max(0.0, float(np.mean((p - p.mean()) ** 2)) - within / shakes)
+        cells.append({**dict(zip(CELL, key)), "grasps": len(p), "mean": p.mean(), "within": within,
+                      "between": between})
     cells = pd.DataFrame(cells)
     if by == CELL:
         out = cells

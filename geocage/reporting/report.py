@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 
 from geocage.reporting import report_sections as sections
-from geocage.reporting.stats import cell_tests, pooled_tests
+from geocage.reporting.stats import cell_tests, pooled_tests, verdicts
 
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 PAPER_TABLE = PROJECT_ROOT / "data" / "paper" / "table1.csv"
@@ -48,10 +48,13 @@ class ReportData:
         self.paper = pd.read_csv(paper_table)
         self.cells = cell_tests(self.table, self.paper)
         self.pooled = pooled_tests(self.cells) if len(self.cells) else pd.DataFrame()
-        self.ablations = _paired_files(self.folder / "ablations")
-        self.hosts = _paired_files(self.folder / "hosts")
+        self.ablations = _paired_files(self.folder / "ablations", ("baseline", "variant"))
+        self.hosts = _paired_files(self.folder / "hosts", ("passed",))
         shakes = self.folder / "replicates" / "replicates.csv"
         self.shakes = pd.read_csv(shakes) if shakes.is_file() else None
+        if self.shakes is not None:
+            verdicts(self.shakes["passed"], f"{shakes}, column 'passed'")
+            self.shakes = self.shakes if len(self.shakes) else None
         runs = self.folder / "replicates" / "run.json"
         self.shakes_run = json.loads(runs.read_text()) if runs.is_file() else None
 
@@ -65,12 +68,23 @@ class ReportData:
         return self.results[self.results["hand"].notna() & (self.results["hand"].astype(str) != "")]
 
 
-def _paired_files(folder: Path) -> dict[str, tuple[pd.DataFrame, dict]]:
-    """``{name: (table, info)}`` of the ``NAME.csv`` + ``NAME.json`` pairs in ``folder``, by name."""
+def _paired_files(folder: Path, columns: tuple[str, ...]) -> dict[str, tuple[pd.DataFrame, dict]]:
+    """``{name: (table, info)}`` of the ``NAME.csv`` + ``NAME.json`` pairs in ``folder``, by
+    name; each verdict column must hold True / False only (a blank is an error, not a pass)."""
     if not folder.is_dir():
         return {}
-    return {csv.stem: (pd.read_csv(csv), json.loads(csv.with_suffix(".json").read_text()))
-            for csv in sorted(folder.glob("*.csv"))}
+    out = {}
+    for csv in sorted(folder.glob("*.csv")):
+        info = csv.with_suffix(".json")
+        if not info.is_file():
+            raise FileNotFoundError(f"{csv}: no {info.name} beside it saying what was run")
+        table = pd.read_csv(csv)
+        for column in columns:
+            if column not in table.columns:
+                raise ValueError(f"{csv}: no column {column!r}")
+            verdicts(table[column], f"{csv}, column {column!r}")
+        out[csv.stem] = (table, json.loads(info.read_text()))
+    return out
 
 
 def figures(data: ReportData) -> dict[str, str]:

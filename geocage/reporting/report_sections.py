@@ -11,7 +11,8 @@ import numpy as np
 import pandas as pd
 
 from geocage.reporting.replicates import disagreement, grasp_fractions, variance_split
-from geocage.reporting.stats import ALPHA, against_paper, mcnemar_test, paired_tests, pooled_tests, verdict_counts
+from geocage.reporting.stats import (ALPHA, against_paper, expected_false_positives, mcnemar_test, paired_tests,
+                                     pooled_tests, verdict_counts)
 from geocage.reporting.tables import HAND_TITLES
 
 LABELS = ["object", "scale", "sample", "hand", "cage"]
@@ -23,16 +24,22 @@ def percent(k: int, n: int) -> str:
 
 
 def p_text(p: float) -> str:
-    """A p-value as the reports print it: 3 significant digits, ``< 0.001`` below."""
+    """A p-value as the reports print it: 3 decimals, ``< 0.001`` below, ``–`` if undefined."""
     if p is None or not np.isfinite(p):
         return "–"
     return "< 0.001" if p < 0.001 else f"{p:.3f}"
 
 
 def p_is(p: float, name: str = "p") -> str:
-    """``p = 0.033`` or ``p < 0.001``."""
+    """``p = 0.033``, ``p < 0.001``, or ``p undefined`` (no stratum or pair varies)."""
     text = p_text(p)
+    if text == "–":
+        return f"{name} undefined"
     return f"{name} {text}" if text.startswith("<") else f"{name} = {text}"
+
+
+def odds_text(odds: float) -> str:
+    return f"{odds:.2f}" if np.isfinite(odds) else "–"
 
 
 def hand_name(hand: str) -> str:
@@ -70,7 +77,8 @@ def provenance(data) -> dict[str, str]:
     git = run.get("git", {})
     commit = git.get("commit") or "unknown"
     return {"commit": commit[:7], "commit_full": commit,
-            "dirty": " (with uncommitted changes to reports or docs)" if git.get("dirty") else "",
+            "dirty": " (the checkout had uncommitted changes; the artefacts' keys name the code they ran)"
+            if git.get("dirty") else "",
             "finished": run["finished"][:16].replace("T", " ") + " UTC",
             "wall_time": _duration(run["started"], run["finished"]),
             "params_sha256": run["params_sha256"][:12], "command": _command(run),
@@ -91,7 +99,7 @@ def summary_figures(data) -> dict[str, str]:
         key = f"{row.hand}_{row.cage}"
         out[f"ours_{key}"], out[f"paper_{key}"] = percent(row.ours, row.n), percent(row.paper, row.paper_n)
         out[f"counts_{key}"] = f"{row.ours} of {row.n} against {row.paper} of {row.paper_n}"
-        out[f"cmh_p_{key}"], out[f"odds_{key}"] = p_text(row.p), f"{row.odds_ratio:.2f}"
+        out[f"cmh_p_{key}"], out[f"odds_{key}"] = p_text(row.p), odds_text(row.odds_ratio)
     significant, corrected = cells["p"] < ALPHA, cells["q"] < ALPHA
     out.update({"cells": str(len(cells)), "cells_p": str(int(significant.sum())),
                 "cells_q": str(int(corrected.sum())),
@@ -101,12 +109,17 @@ def summary_figures(data) -> dict[str, str]:
                 "cells_q_above": str(int((corrected & (cells["direction"] == "above")).sum())),
                 "paper_k": str(int(cells["paper_n"].iloc[0])) if len(cells) else "10",
                 "our_k": str(int(cells["n"].max())) if len(cells) else "–"})
-    out["chance_cells"] = f"{ALPHA * len(cells):.0f}"
+    out["chance_cells"] = f"{ALPHA * len(cells):.1f}"
+    out["chance_expected"] = f"{expected_false_positives(cells):.1f}" if len(cells) else "0"
     for obj, part in data.results.groupby("object", sort=False):  # genus of the noisy remeshes
         low, high = int(part["genus"].min()), int(part["genus"].max())
         out[f"genus_{obj}"] = f"{low}" if low == high else f"{low}–{high}"
     k = int(cells["paper_n"].iloc[0]) if len(cells) else 10
-    out["min_detectable"] = f"{min_detectable(k, k)} points"
+    ours_n = int(cells["n"].max()) if len(cells) else k
+    out["min_detectable"] = f"{min_detectable(ours_n, k)} points"
+    params = data.run["params"]
+    out.update({"ranking": params["scores"]["ranking"], "hop_distance": params["scores"]["hop_distance"],
+                "finger_motors": params["verify"]["finger_motors"]})
     out["pooled_reading"] = pooled_reading(pooled)
     for name, (verdicts, _) in data.ablations.items():
         out.update(ablation_figures(name, verdicts, data.paper))
@@ -150,23 +163,36 @@ def min_detectable(n_a: int, n_b: int) -> int:
 
 
 def pooled_reading(pooled: pd.DataFrame) -> str:
-    """One sentence per direction: the hands whose pooled success is below or above the
-    paper's at p < 0.05 (CMH), and those where no difference is detectable."""
+    """Sentences on the pooled tests: the hands whose CMH test is significant, in the
+    direction of the Mantel–Haenszel odds ratio; those where it is not; and those whose
+    cells do not share one odds ratio (Breslow–Day p < 0.05)."""
     if pooled.empty:
         return ""
+
     def name(r):
         return (f"{hand_name(r.hand)} {CAGE[r.cage]} ({percent(r.ours, r.n)} against {percent(r.paper, r.paper_n)}, "
                 f"{p_is(r.p)})")
-    below = [name(r) for r in pooled.itertuples() if r.p < ALPHA and r.ours / r.n < r.paper / r.paper_n]
-    above = [name(r) for r in pooled.itertuples() if r.p < ALPHA and r.ours / r.n > r.paper / r.paper_n]
-    same = [name(r) for r in pooled.itertuples() if not r.p < ALPHA]
+    rows = list(pooled.itertuples())
+    below = [name(r) for r in rows if r.p < ALPHA and r.odds_ratio < 1]
+    above = [name(r) for r in rows if r.p < ALPHA and r.odds_ratio > 1]
+    rest = [name(r) for r in rows if not (r.p < ALPHA and r.odds_ratio != 1)]
+    mixed = [f"{hand_name(r.hand)} {CAGE[r.cage]} ({r.above} {'cell' if r.above == 1 else 'cells'} above, "
+             f"{r.below} below)"
+             for r in rows if r.equal_odds_p < ALPHA]
     parts = []
     if below:
-        parts.append("Below the paper's, pooled over the cells: " + "; ".join(below) + ".")
+        parts.append("Below the paper's, pooled over the cells (CMH p < 0.05, odds ratio below 1): "
+                     + "; ".join(below) + ".")
     if above:
         parts.append("Above it: " + "; ".join(above) + ".")
-    if same:
-        parts.append("No difference detectable at these sample sizes: " + "; ".join(same) + ".")
+    if rest:
+        parts.append("Not significant (CMH p ≥ 0.05; not detectable at these sample sizes, which is not the same "
+                     "as equal): " + "; ".join(rest) + ".")
+    if mixed:
+        parts.append("The cells' odds ratios differ more than chance allows (Breslow–Day p < 0.05, an asymptotic "
+                     "test and rough at counts this small) for " + "; ".join(mixed) + ": the pooled figures "
+                     "average over cells that differ from the paper's by different amounts or in opposite "
+                     "directions; the cell table shows which.")
     return " ".join(parts)
 
 
@@ -217,10 +243,12 @@ def score_table(data) -> str:
 def pooled_table(data) -> str:
     if data.pooled.empty:
         return "(no cell of this run is in the paper's Table I)"
-    lines = ["| cage | hand | cells | ours | paper | CMH p | MH odds ratio |", "|---|---|---|---|---|---|---|"]
+    lines = ["| cage | hand | cells | ours | paper | CMH p | MH odds ratio | Breslow–Day p |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in data.pooled.itertuples(index=False):
         lines.append(f"| {CAGE[r.cage]} | {hand_name(r.hand)} | {r.cells} | {percent(r.ours, r.n)} ({r.ours}/{r.n}) | "
-                     f"{percent(r.paper, r.paper_n)} ({r.paper}/{r.paper_n}) | {p_text(r.p)} | {r.odds_ratio:.2f} |")
+                     f"{percent(r.paper, r.paper_n)} ({r.paper}/{r.paper_n}) | {p_text(r.p)} | "
+                     f"{odds_text(r.odds_ratio)} | {p_text(r.equal_odds_p)} |")
     return "\n".join(lines)
 
 
@@ -241,8 +269,7 @@ def differences(data) -> str:
         lines += [_cell_line(r) for r in chosen.itertuples(index=False)] or ["- none"]
         lines.append("")
     loose = cells[(cells["p"] < ALPHA) & ~(cells["q"] < ALPHA)]
-    lines += [f"**At p < 0.05 before correction only** ({len(loose)}; across {len(cells)} tests about "
-              f"{ALPHA * len(cells):.0f} such cells are expected by chance alone):", ""]
+    lines += [f"**At p < 0.05 before correction only** ({len(loose)}):", ""]
     lines += [_cell_line(r) for r in loose.itertuples(index=False)] or ["- none"]
     return "\n".join(lines)
 
@@ -298,10 +325,10 @@ def replicates(data) -> str:
     split = variance_split(fractions, ["hand", "cage"]).merge(disagreement(data.shakes), on=["hand", "cage", "grasps"])
     split = in_hand_order(split, data.run)
     run = data.shakes_run or {}
+    commit = (run.get("git") or {}).get("commit") or "unknown"
+    wall = f", {_duration(run['started'], run['finished'])} wall" if run.get("started") and run.get("finished") else ""
     lines = [f"Every grasp of this run shaken {r_max} times with independent rotation seeds "
-             f"(`-P verify.replicates={r_max}`; replicate 1 is the verdict above), commit "
-             f"{run.get('git', {}).get('commit', '?')[:7]}, {_duration(run['started'], run['finished'])} wall"
-             if run else f"Every grasp shaken {r_max} times.", "",
+             f"(`-P verify.replicates={r_max}`; replicate 1 is the verdict above), commit {commit[:7]}{wall}.", "",
              "| cage | hand | grasps | mean pass fraction | grasps with mixed verdicts | one shake against the "
              "majority | replicate 1 against the majority | variance within grasps |",
              "|---|---|---|---|---|---|---|---|"]
@@ -330,6 +357,9 @@ def replicate_cells(data) -> str:
                              key=lambda cell: (order.get(cell[0], len(order)), cell[0], cell[1])):
         entries = []
         for hand, cage in keys:
+            if (obj, scale, hand, cage) not in indexed.index:
+                entries.append("–")
+                continue
             r = indexed.loc[(obj, scale, hand, cage)]
             entries.append(f"{100 * r['mean']:.0f} / {_share(r['within_share'])}")
         lines.append(f"| {obj} | {scale:g} | " + " | ".join(entries) + " |")
@@ -347,7 +377,8 @@ def hosts(data) -> str:
     lines = []
     mine = data.grasps[LABELS + ["passed"]]
     for name, (theirs, info) in data.hosts.items():
-        paired = mine.merge(theirs[LABELS + ["passed"]], on=LABELS, suffixes=("_here", "_there"))
+        paired = mine.merge(theirs[LABELS + ["passed"]], on=LABELS, suffixes=("_here", "_there"),
+                            validate="one_to_one")
         flips = paired[paired["passed_here"] != paired["passed_there"]]
         counts = verdict_counts(paired, "passed_here").merge(verdict_counts(paired, "passed_there"),
                                                               on=["hand", "cage", "object", "scale"])
@@ -374,8 +405,9 @@ def gallery(data, captions_file: Path) -> str:
                         f"{r.ours}/{r.n} against {r.paper}/{r.paper_n} ({p_is(r.p)}) | "
                         f"{captions.get(Path(picture).name, '')} |")
         elif (data.folder / f"figures/failure_{r.hand}_{r.cage}_{r.object}_s{r.scale:g}.png").is_file():
-            rows.append(f"| {hand_name(r.hand)}, {CAGE[r.cage]}, {r.object}, scale {r.scale:g} | {r.ours}/{r.n} against "
-                        f"{r.paper}/{r.paper_n} ({p_is(r.p)}) | above |")
+            shown = f"figures/failure_{r.hand}_{r.cage}_{r.object}_s{r.scale:g}.png"
+            rows.append(f"| [{hand_name(r.hand)}, {CAGE[r.cage]}, {r.object}, scale {r.scale:g}]({shown}) | "
+                        f"{r.ours}/{r.n} against {r.paper}/{r.paper_n} ({p_is(r.p)}) | pictured and explained above |")
         else:
             missing.append(f"{hand_name(r.hand)} {CAGE[r.cage]} {r.object} {r.scale:g}")
     if not rows and not missing:
@@ -438,5 +470,6 @@ def headline(data, begin: str, end: str) -> str:
     cells = data.cells
     lines += ["", f"Of the {len(cells)} success cells, {int((cells['p'] < ALPHA).sum())} differ from the paper's at "
               f"p < 0.05 by Fisher's exact test and {int((cells['q'] < ALPHA).sum())} after Benjamini–Hochberg "
-              f"(reports/table1.csv of commit {data.run['git']['commit'][:7]}).", "", end]
+              f"(reports/table1.csv of commit {data.run['git']['commit'][:7]}"
+              f"{', uncommitted changes in the checkout' if data.run['git'].get('dirty') else ''}).", "", end]
     return "\n".join(lines)

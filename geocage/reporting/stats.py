@@ -7,8 +7,13 @@ Every test is scipy's or statsmodels'; nothing here computes a p-value by hand.
   ``PAPER_SAMPLES`` = 10 (its K); Benjamini–Hochberg across the cells of a table
   (``q``: the adjusted p-values).
 * **Per hand and cage, pooled over cells**: the Cochran–Mantel–Haenszel test stratified
-  by cell (statsmodels' ``StratifiedTable.test_null_odds`` with its continuity
-  correction), with the Mantel–Haenszel pooled odds ratio (ours against the paper's).
+  by cell (statsmodels' ``StratifiedTable.test_null_odds``: asymptotic, with its
+  continuity correction), with the Mantel–Haenszel pooled odds ratio (ours against the
+  paper's) and the Breslow–Day test of a common odds ratio (``test_equal_odds``): where it
+  is small, the cells differ in both directions and the pooled figures hide that.
+* **Expected by chance**: how many cells Fisher's test would find at p < 0.05 if none
+  truly differed, each cell's pooled rate taken as the truth (Fisher's test is discrete:
+  far fewer than 0.05 per cell where a rate is near 0 or 1).
 * **Paired runs** (the same grasps under two settings, or on two hosts): McNemar's exact
   test on the discordant pairs.
 """
@@ -53,7 +58,8 @@ def table_counts(table: pd.DataFrame) -> pd.DataFrame:
     for column in hand_columns(table):
         hand, cage = column.rsplit("_", 1)
         for _, row in table.iterrows():
-            if pd.notna(row[column]) and row[f"{column}_n"]:
+            n = row[f"{column}_n"]
+            if pd.notna(row[column]) and pd.notna(n) and n > 0:
                 rows.append({"hand": hand, "cage": cage, "object": row["object"], "scale": float(row["scale"]),
                              "ours": int(round(row[column] * row[f"{column}_n"])), "n": int(row[f"{column}_n"])})
     return pd.DataFrame(rows, columns=["hand", "cage", "object", "scale", "ours", "n"])
@@ -86,6 +92,9 @@ def against_paper(counts: pd.DataFrame, paper: pd.DataFrame, paper_samples: int 
         if row is None or column not in paper.columns or pd.isna(row[column]):
             continue
         paper_passes = int(round(row[column] * paper_samples))
+        if abs(paper_passes - row[column] * paper_samples) > 1e-6:
+            raise ValueError(f"the paper's {column} at {r.object}, scale {r.scale:g} is {row[column]}: not a "
+                             f"count out of {paper_samples}")
         rows.append({**r._asdict(), "paper": paper_passes, "paper_n": paper_samples,
                      "p": fisher_p(r.ours, r.n, paper_passes, paper_samples)})
     cells = pd.DataFrame(rows, columns=["hand", "cage", "object", "scale", "ours", "n", "paper", "paper_n", "p"])
@@ -96,16 +105,33 @@ def against_paper(counts: pd.DataFrame, paper: pd.DataFrame, paper_samples: int 
 
 
 def cmh(strata: list[np.ndarray]) -> tuple[float, float]:
-    """(p, pooled odds ratio) of the Cochran–Mantel–Haenszel test over 2 x 2 tables
-    ``[[passes_a, fails_a], [passes_b, fails_b]]``; NaN where no stratum varies."""
-    from statsmodels.stats.contingency_tables import StratifiedTable
-
-    informative = [t for t in strata if (t.sum(axis=0) > 0).all() and (t.sum(axis=1) > 0).all()]
-    if not informative:
+    """(p, pooled odds ratio) of the Cochran–Mantel–Haenszel test (asymptotic, with its
+    continuity correction) over 2 x 2 tables ``[[passes_a, fails_a], [passes_b, fails_b]]``;
+    NaN where no stratum varies."""
+    tables = _stratified(strata)
+    if tables is None:
         return float("nan"), float("nan")
-    tables = StratifiedTable([np.asarray(t, dtype=float) for t in informative])
     with np.errstate(divide="ignore", invalid="ignore"):
         return float(tables.test_null_odds(correction=True).pvalue), float(tables.oddsratio_pooled)
+
+
+def equal_odds_p(strata: list[np.ndarray]) -> float:
+    """Breslow–Day p-value of a common odds ratio across the strata (small: the cells
+    differ in different directions, and a pooled odds ratio does not describe them)."""
+    tables = _stratified(strata)
+    if tables is None or len(tables.table.shape) < 3 or tables.table.shape[2] < 2:
+        return float("nan")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return float(tables.test_equal_odds(adjust=False).pvalue)
+
+
+def _stratified(strata: list[np.ndarray]):
+    """statsmodels' StratifiedTable of the strata whose margins are not zero, or None."""
+    from statsmodels.stats.contingency_tables import StratifiedTable
+
+    informative = [np.asarray(t, dtype=float) for t in strata if (t.sum(axis=0) > 0).all() and
+                   (t.sum(axis=1) > 0).all()]
+    return StratifiedTable(informative) if informative else None
 
 
 def pooled_tests(cells: pd.DataFrame, by=("hand", "cage")) -> pd.DataFrame:
@@ -118,8 +144,38 @@ def pooled_tests(cells: pd.DataFrame, by=("hand", "cage")) -> pd.DataFrame:
         rows.append({**dict(zip(by, key if isinstance(key, tuple) else (key,))), "cells": len(group),
                      "ours": int(group["ours"].sum()), "n": int(group["n"].sum()),
                      "paper": int(group["paper"].sum()), "paper_n": int(group["paper_n"].sum()), "p": p,
-                     "odds_ratio": odds})
+                     "odds_ratio": odds, "equal_odds_p": equal_odds_p(strata),
+                     "above": int((group["direction"] == "above").sum()) if "direction" in group else 0,
+                     "below": int((group["direction"] == "below").sum()) if "direction" in group else 0})
     return pd.DataFrame(rows)
+
+
+def verdicts(values, what: str = "verdicts") -> np.ndarray:
+    """Pass / fail values as a bool array; anything but booleans (a blank, a string) is an
+    error naming ``what``, never silently a pass."""
+    array = np.asarray(values)
+    if array.dtype != bool:
+        raise ValueError(f"{what}: expected True/False verdicts, got {array.dtype} values such as "
+                         f"{array.ravel()[:3].tolist()}")
+    return array
+
+
+def expected_false_positives(cells: pd.DataFrame, alpha: float = ALPHA) -> float:
+    """Expected number of cells at Fisher p < ``alpha`` if every cell's two sides shared the
+    cell's pooled rate: the sum over cells of P(p < alpha) under that binomial null."""
+    from scipy.stats import binom
+
+    total, cache = 0.0, {}
+    for r in cells.itertuples(index=False):
+        rate = (r.ours + r.paper) / (r.n + r.paper_n)
+        key = (r.n, r.paper_n)
+        if key not in cache:  # which (a, b) reject, for these sample sizes
+            cache[key] = np.array([[fisher_p(a, r.n, b, r.paper_n) < alpha for b in range(r.paper_n + 1)]
+                                   for a in range(r.n + 1)])
+        probability = np.outer(binom.pmf(np.arange(r.n + 1), r.n, rate),
+                               binom.pmf(np.arange(r.paper_n + 1), r.paper_n, rate))
+        total += float(probability[cache[key]].sum())
+    return total
 
 
 def mcnemar_test(a, b) -> dict:
@@ -127,7 +183,7 @@ def mcnemar_test(a, b) -> dict:
     grasps, passes of each, ``a_only`` and ``b_only`` (the discordant pairs) and p."""
     from statsmodels.stats.contingency_tables import mcnemar
 
-    a, b = np.asarray(a, dtype=bool), np.asarray(b, dtype=bool)
+    a, b = verdicts(a, "the first of two paired columns"), verdicts(b, "the second of two paired columns")
     if a.shape != b.shape:
         raise ValueError(f"paired verdicts of different lengths: {a.shape} and {b.shape}")
     a_only, b_only = int((a & ~b).sum()), int((~a & b).sum())
