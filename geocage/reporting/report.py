@@ -101,6 +101,7 @@ def figures(data: ReportData) -> dict[str, str]:
     out["gallery"] = sections.gallery(data, TEMPLATES / "failure_captions.json")
     out["objects_table"] = sections.objects_table(data)
     out["heldout_table"] = sections.heldout_table(data)
+    out["certificate_summary"] = sections.certificate_summary(data)
     return out
 
 

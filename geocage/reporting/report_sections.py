@@ -143,6 +143,7 @@ def ablation_figures(name: str, verdicts: pd.DataFrame, paper: pd.DataFrame) -> 
             r = next(pooled_tests(hands).itertuples(index=False))
             out[f"{name}_hands_{side}"] = (f"{r.ours} of {r.n} ({percent(r.ours, r.n)}) against the paper's {r.paper} "
                                            f"of {r.paper_n} ({percent(r.paper, r.paper_n)}; CMH {p_is(r.p)})")
+            out[f"{name}_hands_{side}_reading"] = _direction(r)
     test = mcnemar_test(verdicts["baseline"], verdicts["variant"])
     out[f"{name}_mcnemar"] = (f"of {test['grasps']} grasps {test['b_only']} pass only with the variant and "
                               f"{test['a_only']} only without it (McNemar {p_is(test['p'])})")
@@ -194,6 +195,15 @@ def pooled_reading(pooled: pd.DataFrame) -> str:
                      "average over cells that differ from the paper's by different amounts or in opposite "
                      "directions; the cell table shows which.")
     return " ".join(parts)
+
+
+def _direction(r) -> str:
+    """A pooled test's reading: below / above the paper's (by the odds ratio) or not significant."""
+    if r.p < ALPHA and r.odds_ratio < 1:
+        return f"below the paper's ({p_is(r.p)})"
+    if r.p < ALPHA and r.odds_ratio > 1:
+        return f"above the paper's ({p_is(r.p)})"
+    return f"not significantly different from the paper's ({p_is(r.p)})"
 
 
 def _mark(row) -> str:
@@ -458,6 +468,44 @@ def heldout_table(data) -> str:
             ka, kb = int(a["passed"].sum()), int(b["passed"].sum())
             lines.append(f"| {CAGE[cage]} | {hand_name(hand)} | {percent(ka, len(a))} ({ka}/{len(a)}) | "
                          f"{percent(kb, len(b))} ({kb}/{len(b)}) | {p_text(fisher_p(ka, len(a), kb, len(b)))} |")
+    return "\n".join(lines)
+
+
+def certificate_summary(data) -> str:
+    """The caging certificate against the shake test, over all grasps, from results.csv's
+    ``certificate`` and ``escape_lift`` columns and timings.csv."""
+    grasps = data.grasps
+    if "certificate" not in grasps.columns or not grasps["certificate"].astype(str).isin(
+            ("escaped", "no_escape_found")).any():
+        return "(no certificate in this run)"
+    held, escaped = grasps["passed"].astype(bool), grasps["certificate"] == "escaped"
+    dropped = ~held
+    not_cages = held & escaped
+    no_lift = not_cages & (grasps["escape_lift"] <= 0)
+    by_hand = (grasps[not_cages].groupby(["hand", "cage"]).size()
+               .reindex(pd.MultiIndex.from_frame(grasps[["hand", "cage"]].drop_duplicates())).fillna(0).astype(int))
+    held_by = grasps[held].groupby(["hand", "cage"]).size()
+    worst = sorted(by_hand.items(), key=lambda item: -item[1])[:3]
+    worst_text = "; ".join(f"{hand_name(h)} {CAGE[c]} {k} of its {int(held_by.get((h, c), 0))} passes"
+                           for (h, c), k in worst)
+    fell = dropped & (grasps["fell"].astype(bool) | grasps["decided_by"].isin(("floor", "reach")))
+    found = int((fell & escaped).sum())  # as certificate.md's "dropped, escape found"
+    lines = [f"- Of the {int(fell.sum())} grasps whose object the shake test dropped (on the floor, or below the "
+             f"hand's reach for good), the certificate found a way out for {found} ({percent(found, int(fell.sum()))}); "
+             f"{int(fell.sum()) - found} were dropped although none was found within the budget. "
+             f"{int((dropped & ~fell).sum())} other failures ended with the object near the hand but farther than "
+             "the success distance.",
+             f"- Of the {int(held.sum())} grasps the shake test held, {int(not_cages.sum())} "
+             f"({percent(int(not_cages.sum()), int(held.sum()))}) are not cages: a way out exists, and for "
+             f"{int(no_lift.sum())} of them it needs no lift at all (escape lift 0). Most: {worst_text}."]
+    timings = data.folder / "timings.csv"
+    if timings.is_file():
+        t = pd.read_csv(timings)
+        certify, verify = t[t["stage"] == "certify"]["wall_time_s"], t[t["stage"] == "verify"]["wall_time_s"]
+        if len(certify):
+            lines.append(f"- Cost: {certify.sum():,.0f} s of certify task time over {len(certify)} grasps (median "
+                         f"{certify.median():.2f} s, at most {certify.max():.2f} s), against verify's "
+                         f"{verify.sum():,.0f} s (`timings.csv`, this run's machine).")
     return "\n".join(lines)
 
 
