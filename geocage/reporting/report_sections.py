@@ -123,7 +123,27 @@ def summary_figures(data) -> dict[str, str]:
     out["pooled_reading"] = pooled_reading(pooled)
     for name, (verdicts, _) in data.ablations.items():
         out.update(ablation_figures(name, verdicts, data.paper))
+    if data.shakes is not None:
+        out.update(replicate_figures(data.shakes))
     return out
+
+
+def replicate_figures(shakes: pd.DataFrame) -> dict[str, str]:
+    """Over all grasps: R, grasps with mixed verdicts, and how often replicate 1 (Table I's
+    verdict) and any single shake disagree with the grasp's majority."""
+    fractions = grasp_fractions(shakes)
+    decided = fractions[fractions["majority"].notna()]
+    first = int((decided["first"].astype(bool) != decided["majority"].astype(bool)).sum())
+    merged = shakes.merge(decided[LABELS + ["majority"]], on=LABELS)
+    single = int((merged["passed"] != merged["majority"].astype(bool)).sum())
+    mixed = int(((fractions["shake_passes"] > 0) & (fractions["shake_passes"] < fractions["shakes"])).sum())
+    majority_passes = int(decided["majority"].astype(bool).sum())
+    return {"replicates_r": str(int(fractions["shakes"].max())), "replicate_grasps": str(len(fractions)),
+            "replicate_mixed": f"{mixed} ({percent(mixed, len(fractions))})",
+            "replicate_first": f"{first} of {len(decided)} ({percent(first, len(decided))})",
+            "replicate_single": f"{single} of {len(merged)} ({percent(single, len(merged))})",
+            "replicate_majority_passes": f"{majority_passes} of {len(decided)}",
+            "replicate_first_passes": f"{int(decided['first'].astype(bool).sum())} of {len(decided)}"}
 
 
 def ablation_figures(name: str, verdicts: pd.DataFrame, paper: pd.DataFrame) -> dict[str, str]:
@@ -204,6 +224,19 @@ def _direction(r) -> str:
     if r.p < ALPHA and r.odds_ratio > 1:
         return f"above the paper's ({p_is(r.p)})"
     return f"not significantly different from the paper's ({p_is(r.p)})"
+
+
+def compact_reading(pooled: pd.DataFrame) -> str:
+    """The pooled tests in one sentence: which hands are below or above the paper's (CMH
+    p < 0.05, by the odds ratio) and which are not significantly different."""
+    groups = {"below": [], "above": [], "not significantly different": []}
+    for r in pooled.itertuples():
+        side = ("below" if r.odds_ratio < 1 else "above") if r.p < ALPHA and r.odds_ratio != 1 else \
+            "not significantly different"
+        groups[side].append(f"{hand_name(r.hand)} {CAGE[r.cage]} ({p_is(r.p)})")
+    parts = [f"{side} the paper's: {', '.join(names)}" if side != "not significantly different"
+             else f"not significantly different: {', '.join(names)}" for side, names in groups.items() if names]
+    return "Pooled over each hand's cells (Cochran–Mantel–Haenszel), " + "; ".join(parts) + "."
 
 
 def _mark(row) -> str:
@@ -516,8 +549,19 @@ def headline(data, begin: str, end: str) -> str:
         lines.append(f"| {CAGE[r.cage]} | {hand_name(r.hand)} | {percent(r.ours, r.n)} | {percent(r.paper, r.paper_n)} "
                      f"| {p_text(r.p)} |")
     cells = data.cells
+    corrected = cells["q"] < ALPHA
     lines += ["", f"Of the {len(cells)} success cells, {int((cells['p'] < ALPHA).sum())} differ from the paper's at "
-              f"p < 0.05 by Fisher's exact test and {int((cells['q'] < ALPHA).sum())} after Benjamini–Hochberg "
-              f"(reports/table1.csv of commit {data.run['git']['commit'][:7]}"
-              f"{', uncommitted changes in the checkout' if data.run['git'].get('dirty') else ''}).", "", end]
+              f"p < 0.05 by Fisher's exact test and {int(corrected.sum())} after Benjamini–Hochberg "
+              f"({int((corrected & (cells['direction'] == 'below')).sum())} below the paper's, "
+              f"{int((corrected & (cells['direction'] == 'above')).sum())} above; reports/table1.csv of commit "
+              f"{data.run['git']['commit'][:7]}"
+              f"{', uncommitted changes in the checkout' if data.run['git'].get('dirty') else ''}).",
+              "", compact_reading(data.pooled)]
+    if "motors_squeeze" in data.ablations:
+        figures = ablation_figures("motors_squeeze", data.ablations["motors_squeeze"][0], data.paper)
+        lines += ["", "Pooled over the articulated hands' cells, Table I's verdict (joints that hold the closed "
+                  f"pose) is {figures['motors_squeeze_hands_baseline_reading']}; the same grasps squeezed "
+                  "(closing joints driven 0.2 rad past their closed angles: `reports/ablations/motors_squeeze.csv`) "
+                  f"are {figures['motors_squeeze_hands_variant_reading']}."]
+    lines += ["", end]
     return "\n".join(lines)
