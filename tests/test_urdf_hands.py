@@ -183,7 +183,7 @@ def test_a_net_that_could_not_be_placed_counts_as_a_failed_grasp(tmp_path):
     label = {"object": "dumbbells", "sample": 1, "scale": 1, "hand": "net", "cage": "S1"}
     inputs = {"grasp": tmp_path / "grasp", "parts": tmp_path / "parts"}
 
-    for stage, module, params in (("verify", verify, {**VerifyParams().model_dump(), "seed": 1}),
+    for stage, module, params in (("verify", verify, {**VerifyParams().model_dump(exclude={"replicates"}), "seed": 1}),
                                   ("certify", certify, {**CertifyParams().model_dump(), "seed": 1})):
         out = tmp_path / stage
         out.mkdir()
