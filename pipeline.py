@@ -74,6 +74,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--check-cache", action="store_true",
                         help="verify every artefact in the store against its recorded hashes; compute nothing")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--no-recordings", action="store_true",
+                        help="publish the tables and run.json but merge no recordings (the task recordings stay "
+                             "in the store; for ablations and sweeps that only read verdicts)")
     args = parser.parse_args(argv)
     if args.force and args.force not in STAGES:
         parser.error(f"--force: unknown stage {args.force!r} (choose from {', '.join(STAGES)})")
@@ -384,10 +387,10 @@ def _publish(args, argv, params, graph, tasks, store: Store, report, started) ->
     # objects are those of the run's tasks and of their inputs (aggregate reads them all)
     objects = {t.label.get("object", t.stage) for task in tasks for t in [task, *task.inputs.values()]}
     everything = [t for t in graph if t.label.get("object", t.stage) in objects]
-    for path in merge_object_recordings(everything, store, target / "recordings", params.experiment.name,
-                                        log=lambda m: print(m, file=sys.stderr),
-                                        jobs=args.jobs or os.cpu_count() or 1,
-                                        reuse=earlier_recordings(Path(args.reports))):
+    merged = [] if args.no_recordings else merge_object_recordings(
+        everything, store, target / "recordings", params.experiment.name, log=lambda m: print(m, file=sys.stderr),
+        jobs=args.jobs or os.cpu_count() or 1, reuse=earlier_recordings(Path(args.reports)))
+    for path in merged:
         print(f"recording: {relative(path)}")
     published = publish_reports(tasks, store, target)
     counts = {stage: report.stage_counts(stage) for stage in STAGES if any(t.stage == stage for t in tasks)}

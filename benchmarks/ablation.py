@@ -35,7 +35,7 @@ def run_pipeline(params, store, reports, jobs: int, *overrides: str, until: str 
     """``pipeline.py`` with ``-P`` overrides, publishing to ``reports`` (up to ``until``, only the
     tasks ``where`` selects: pipeline.py's ``--where``)."""
     command = [sys.executable, str(ROOT / "pipeline.py"), "--params", str(params), "--store", str(store),
-               "--reports", str(reports), "--jobs", str(jobs), "--no-progress"]
+               "--reports", str(reports), "--jobs", str(jobs), "--no-progress", "--no-recordings"]
     command += [f"-P{o}" for o in overrides]
     if until:
         command += ["--until", until]

@@ -242,3 +242,10 @@ def test_replicate_shakes_keep_table_one_and_count_the_passes(run, tmp_path, cap
     assert (grasped.set_index(["object", "scale", "sample", "hand", "cage"])["shake_passes"]
             == per_grasp.reindex(grasped.set_index(["object", "scale", "sample", "hand", "cage"]).index)).all()
     assert "Replicate shakes" in (reports / "replicates.md").read_text()
+
+
+def test_no_recordings_publishes_the_tables_and_merges_nothing(run, tmp_path):
+    reports = tmp_path / "reports"
+    assert run_pipeline(run["params"], run["store"], "--no-recordings", reports=reports) == 0
+    assert (reports / "results.csv").read_bytes() == (run["reports"] / "results.csv").read_bytes()
+    assert not (reports / "recordings").exists() and (run["reports"] / "recordings").is_dir()
