@@ -157,7 +157,7 @@ def ablation_figures(name: str, verdicts: pd.DataFrame, paper: pd.DataFrame) -> 
         for row in pooled_tests(cells).itertuples(index=False):
             prefix = name if side == "variant" else f"{name}_baseline"
             out[f"{prefix}_{row.hand}_{row.cage}"] = percent(row.ours, row.n)
-            out[f"{prefix}_cmh_p_{row.hand}_{row.cage}"] = p_text(row.p)
+            out[f"{prefix}_cmh_p_{row.hand}_{row.cage}"] = p_is(row.p)
         hands = cells[cells["hand"] != "net"].assign(hand="hands", cage="all")
         if len(hands):
             r = next(pooled_tests(hands).itertuples(index=False))
@@ -220,10 +220,10 @@ def pooled_reading(pooled: pd.DataFrame) -> str:
 def _direction(r) -> str:
     """A pooled test's reading: below / above the paper's (by the odds ratio) or not significant."""
     if r.p < ALPHA and r.odds_ratio < 1:
-        return f"below the paper's ({p_is(r.p)})"
+        return "below the paper's"
     if r.p < ALPHA and r.odds_ratio > 1:
-        return f"above the paper's ({p_is(r.p)})"
-    return f"not significantly different from the paper's ({p_is(r.p)})"
+        return "above the paper's"
+    return "not significantly different from the paper's"
 
 
 def compact_reading(pooled: pd.DataFrame) -> str:
@@ -560,8 +560,9 @@ def headline(data, begin: str, end: str) -> str:
     if "motors_squeeze" in data.ablations:
         figures = ablation_figures("motors_squeeze", data.ablations["motors_squeeze"][0], data.paper)
         lines += ["", "Pooled over the articulated hands' cells, Table I's verdict (joints that hold the closed "
-                  f"pose) is {figures['motors_squeeze_hands_baseline_reading']}; the same grasps squeezed "
-                  "(closing joints driven 0.2 rad past their closed angles: `reports/ablations/motors_squeeze.csv`) "
-                  f"are {figures['motors_squeeze_hands_variant_reading']}."]
+                  f"pose) is {figures['motors_squeeze_hands_baseline_reading']}: "
+                  f"{figures['motors_squeeze_hands_baseline']}; the same grasps squeezed (closing joints driven "
+                  "0.2 rad past their closed angles, `reports/ablations/motors_squeeze.csv`) are "
+                  f"{figures['motors_squeeze_hands_variant_reading']}: {figures['motors_squeeze_hands_variant']}."]
     lines += ["", end]
     return "\n".join(lines)
