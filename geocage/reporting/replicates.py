@@ -142,4 +142,5 @@ def replicates_markdown(shakes: pd.DataFrame) -> str:
 
 
 def _percent(value) -> str:
-    return "–" if value is None or (isinstance(value, float) and np.isnan(value)) else f"{100 * value:.1f} %"
+    """A share as ``12.3 %``, ``–`` where it is undefined (None or NaN)."""
+    return "–" if value is None or not np.isfinite(value) else f"{100 * value:.1f} %"

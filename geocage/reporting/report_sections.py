@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from geocage.reporting.replicates import disagreement, grasp_fractions, variance_split
+from geocage.reporting.replicates import _percent, disagreement, grasp_fractions, variance_split
 from geocage.reporting.stats import (ALPHA, against_paper, expected_false_positives, mcnemar_test, paired_tests,
                                      pooled_tests, verdict_counts)
 from geocage.reporting.tables import HAND_TITLES
@@ -395,9 +395,9 @@ def replicate_cells(data) -> str:
     lines = ["Per cell: mean pass fraction over the shakes, and (after the slash) the share of the variance "
              "within grasps; – where every shake of every grasp agrees.", "",
              "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    order = {name: i for i, name in enumerate(data.run["params"]["experiment"].get("objects", []))}
+    order = object_order(data.run)
     for obj, scale in sorted(dict.fromkeys(zip(cells["object"], cells["scale"])),
-                             key=lambda cell: (order.get(cell[0], len(order)), cell[0], cell[1])):
+                             key=lambda cell: (order(cell[0]), cell[0], cell[1])):
         entries = []
         for hand, cage in keys:
             if (obj, scale, hand, cage) not in indexed.index:
@@ -409,8 +409,14 @@ def replicate_cells(data) -> str:
     return "\n".join(lines)
 
 
+def object_order(run: dict):
+    """A sort key: an object's place in the run's ``experiment.objects`` (others after them)."""
+    place = {name: i for i, name in enumerate(run["params"]["experiment"].get("objects", []))}
+    return lambda name: place.get(name, len(place))
+
+
 def _share(value) -> str:
-    return "–" if value is None or not np.isfinite(value) else f"{100 * value:.1f} %"
+    return _percent(value)
 
 
 def hosts(data) -> str:
@@ -473,8 +479,8 @@ def objects_table(data) -> str:
         hands = [h for h in named if (rows["hand"] == h).any()] + sorted(set(rows["hand"]) - set(named))
         lines += [f"**{CAGE[cage]}**, passes / grasps", "", "| object | " + " | ".join(hand_name(h) for h in hands)
                   + " |", "|---|" + "---|" * len(hands)]
-        order = {name: i for i, name in enumerate(data.run["params"]["experiment"].get("objects", []))}
-        for obj, part in sorted(rows.groupby("object", sort=False), key=lambda item: order.get(item[0], len(order))):
+        order = object_order(data.run)
+        for obj, part in sorted(rows.groupby("object", sort=False), key=lambda item: order(item[0])):
             entries = [f"{int(part[part.hand == h].passed.sum())}/{int((part.hand == h).sum())}" for h in hands]
             lines.append(f"| {obj} | " + " | ".join(entries) + " |")
         lines.append("")
