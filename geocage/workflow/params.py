@@ -11,11 +11,12 @@ with a message that names the file and the dotted key (``noise.sigma``).
 from __future__ import annotations
 
 import copy
+import math
 from pathlib import Path
 from typing import Literal, Union
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from geocage.mesh.objects import (MESH_SUFFIXES, NAME_PATTERN, DiscoveryError, PackageNotInstalled, discover,
                                   resolve_path)
@@ -220,9 +221,11 @@ class VerifyParams(_Section):
     time_step: float = Field(1.0 / 240.0, gt=0, description="simulation step, s")
     motions: int = Field(10, ge=0, description="random rotations of the hand (the paper: 10)")
     steps_per_motion: int = Field(100, ge=1, description="simulation steps per rotation (the paper: 100)")
-    angle: float = Field(1.0471975511965976, ge=0, description="rotation angle of one motion, rad")
+    angle: float = Field(1.0471975511965976, ge=0, le=math.pi, description="rotation angle of one motion, rad "
+                         "(0: the hand held still; at most pi, a larger turn is a smaller one the other way)")
     angular_speed: float = Field(3.141592653589793, gt=0, description="angular speed of a motion, rad/s")
-    distance_threshold: float = Field(0.015, ge=0, description="pass: object within this distance of the hand, m")
+    distance_threshold: float = Field(0.015, gt=0, le=0.5, description="pass: object within this distance of the "
+                                      "hand, m")
     floor_depth: float = Field(2.0, gt=0, description="floor this far below the hand's reference point, m")
     settle_steps: int = Field(0, ge=0, description="steps with the hand still before the motions")
     hand_mass_ratio: float = Field(10.0, gt=0, description="net and articulated hand mass as a multiple of the "
@@ -243,6 +246,21 @@ class VerifyParams(_Section):
     replicates: int = Field(1, ge=1, le=100, description="shake every grasp this many times, each with its own "
                             "random rotations (replicate 1 is Table I's verdict; more: results.csv counts the passes, "
                             "replicates.csv and replicates.md the agreement). Not in verify's key: the graph's")
+
+    @model_validator(mode="after")
+    def _motion_fits(self):
+        """A motion's turn must end within its steps, and the floor lie beyond the pass distance."""
+        duration = self.steps_per_motion * self.time_step
+        if self.angle / self.angular_speed > duration * (1 + 1e-9):
+            raise ValueError(
+                f"verify.angle {self.angle:.4g} rad at verify.angular_speed {self.angular_speed:.4g} rad/s takes "
+                f"{self.angle / self.angular_speed:.4g} s, longer than verify.steps_per_motion x verify.time_step = "
+                f"{duration:.4g} s: raise steps_per_motion to at least "
+                f"{math.ceil(self.angle / self.angular_speed / self.time_step - 1e-9)} or lower the angle")
+        if self.distance_threshold >= self.floor_depth:
+            raise ValueError(f"verify.distance_threshold {self.distance_threshold} m must be below "
+                             f"verify.floor_depth {self.floor_depth} m")
+        return self
 
 
 class CertifyParams(_Section):
