@@ -6,7 +6,7 @@
 The paper fixes 10 motions of 100 steps and friction 1; it does not say how far a motion
 turns the hand, how fast, or how close "within a small distance of the hand" is. This
 script varies each of the three alone around the params' values, every hand and cage of
-the params' experiment (:data:`geocage.reporting.sensitivity.VARIANTS`):
+the params' experiment (:func:`geocage.reporting.sensitivity.variants`):
 
 * the rotation per motion and the angular speed are **simulated**: the pipeline runs up to
   verify with ``-P`` overrides on the same store (synthesize, the mesh stages and certify
@@ -19,8 +19,8 @@ the params' experiment (:data:`geocage.reporting.sensitivity.VARIANTS`):
 
 It writes ``REPORTS/shake_sensitivity/verdicts.csv`` (one row per variant and grasp) and
 ``sweep.json`` (the variants, the commit, each variant's wall time and the total), then the
-report ``REPORTS/shake_sensitivity/README.md`` and its plot (``python -m
-geocage.reporting.sensitivity`` regenerates them from the CSV alone). ``--no-run`` reads
+report ``REPORTS/shake_sensitivity.md`` and its plot ``REPORTS/shake_sensitivity.png`` (``python -m
+geocage.reporting.sensitivity_report`` regenerates both from the CSV and sweep.json alone). ``--no-run`` reads
 the store only (every variant must have run); ``--only`` runs just the named variants.
 """
 
@@ -41,7 +41,7 @@ from ablation import ablation_parser, run_pipeline  # noqa: E402
 from ablation_paired import git_commit  # noqa: E402
 from machine import describe  # noqa: E402
 
-from geocage.reporting import sensitivity  # noqa: E402
+from geocage.reporting import sensitivity, sensitivity_report  # noqa: E402
 from geocage.workflow.cache import Store  # noqa: E402
 from geocage.workflow.graph import build_graph  # noqa: E402
 from geocage.workflow.params import load_params  # noqa: E402
@@ -101,11 +101,12 @@ def main() -> None:
         old = json.loads(previous.read_text())
         walls, total = old.get("wall_s", {}), old.get("total_wall_s")
     info = {"params": shown, **git_commit(), "machine": describe(), "jobs": args.jobs,
+            "base": sensitivity.base_values(loaded.verify.model_dump()),
             "variants": [v.as_dict() for v in variants], "wall_s": walls,
             "total_wall_s": total}
     (folder / "sweep.json").write_text(json.dumps(info, indent=1) + "\n")
     print(f"wrote {folder / 'verdicts.csv'} ({len(verdicts)} rows); total {total} s", flush=True)
-    sensitivity.write_report(folder)
+    print(f"wrote {sensitivity_report.write_report(folder)}")
 
 
 if __name__ == "__main__":
