@@ -96,14 +96,16 @@ def main() -> None:
         shown = str(params.relative_to(ROOT))
     except ValueError:
         shown = params.name
+    computed = {**git_commit(), "machine": describe(), "jobs": args.jobs}
     previous = folder / "sweep.json"
-    if not walls and previous.exists():  # --no-run: keep the times of the run that computed the variants
+    if not walls and previous.exists():  # --no-run: keep what describes the run that computed the variants
         old = json.loads(previous.read_text())
         walls, total = old.get("wall_s", {}), old.get("total_wall_s")
-    info = {"params": shown, **git_commit(), "machine": describe(), "jobs": args.jobs,
+        computed = {k: old[k] for k in ("commit", "dirty", "machine", "jobs") if k in old}
+    info = {"params": shown, **computed,
             "base": sensitivity.base_values(loaded.verify.model_dump()),
             "variants": [v.as_dict() for v in variants], "wall_s": walls,
-            "total_wall_s": total}
+            "total_wall_s": total if walls else None}
     (folder / "sweep.json").write_text(json.dumps(info, indent=1) + "\n")
     print(f"wrote {folder / 'verdicts.csv'} ({len(verdicts)} rows); total {total} s", flush=True)
     print(f"wrote {sensitivity_report.write_report(folder)}")

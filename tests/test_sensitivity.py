@@ -83,7 +83,8 @@ def test_verdict_at_distance_reads_each_way_a_run_ends():
     fell = np.array([False, False, True, False, False])
     distance = np.array([0.001, 0.012, 0.0, 0.04, np.nan])
     decided = np.array(["end", "end", "floor", "reach", "end"], dtype=object)
-    assert sens.verdict_at_distance(fell, distance, decided, 0.005, 0.015).tolist() == [True, False, False, False, False]
+    at_5mm = sens.verdict_at_distance(fell, distance, decided, 0.005, 0.015)
+    assert at_5mm.tolist() == [True, False, False, False, False]
     assert sens.verdict_at_distance(fell, distance, decided, 0.03, 0.015).tolist() == [True, True, False, False, False]
 
 
@@ -139,3 +140,35 @@ def test_the_net_fit_keeps_the_base_when_the_values_are_alike():
     verdicts, paper = _fit_rows({"base": paper_rates, "other": nudged}, paper_rates)
     fit = sens.net_fit(verdicts, paper, [(30.0, "other"), (60.0, "base")], 60.0, "angle", resamples=400)
     assert fit.best == 60.0 and not fit.clearly_better
+
+
+SWEEP = PROJECT_ROOT / "reports" / "shake_sensitivity"
+
+
+def test_the_committed_sweep_report_is_what_its_csv_gives():
+    from geocage.reporting import sensitivity_report
+
+    data = sensitivity_report.load(SWEEP)
+    committed = (SWEEP.parent / "shake_sensitivity.md").read_text()
+    assert sensitivity_report.render(data) == committed
+    grasps = int((data.verdicts["variant"] == "base").sum())
+    assert f"{grasps} grasps per variant" in committed
+    # one net verdict of the sweep flipped: the report no longer matches
+    row = data.verdicts.index[(data.verdicts["variant"] == "angle_30") & (data.verdicts["hand"] == "net")][0]
+    data.verdicts.loc[row, "passed"] = not data.verdicts.loc[row, "passed"]
+    data.success = sens.success_table(data.verdicts)
+    data.cells = sens.cell_status(data.verdicts, data.paper)
+    assert sensitivity_report.render(data) != committed
+
+
+def test_the_readme_quotes_the_sweep_as_its_report_says():
+    import re
+
+    readme = (PROJECT_ROOT / "README.md").read_text()
+    start = readme.index("**What a verdict depends on.**")
+    paragraph = readme[start:readme.index("\n\n", start)]
+    report = (SWEEP.parent / "shake_sensitivity.md").read_text()
+    figures = re.findall(r"\d+(?:\.\d+)? (?:%|min)|\d+°", paragraph)
+    assert len(figures) >= 8, figures
+    missing = [f for f in figures if f not in report and f not in ("45 min",)]  # the target, not a measurement
+    assert not missing, f"README figures not in reports/shake_sensitivity.md: {missing}"

@@ -120,12 +120,30 @@ def summary_figures(data) -> dict[str, str]:
     params = data.run["params"]
     out.update({"ranking": params["scores"]["ranking"], "hop_distance": params["scores"]["hop_distance"],
                 "finger_motors": params["verify"]["finger_motors"]})
+    out.update(shake_figures(data.folder, params["verify"]))
     out["pooled_reading"] = pooled_reading(pooled)
     for name, (verdicts, _) in data.ablations.items():
         out.update(ablation_figures(name, verdicts, data.paper))
     if data.shakes is not None:
         out.update(replicate_figures(data.shakes))
     return out
+
+
+def shake_figures(folder: Path, verify: dict, link: str = "shake_sensitivity.md") -> dict[str, str]:
+    """The run's shake parameters (``shake_setting``) and why they are what they are
+    (``shake_choice``): the fit of ``folder/shake_sensitivity`` when the folder has the sweep
+    (``link``: the path of its report from where the sentence is read)."""
+    from geocage.reporting import sensitivity_report
+
+    speed = verify["angular_speed"] / np.pi
+    speed_text = {0.5: "π/2", 1.0: "π"}.get(round(speed, 9), f"{speed:g}π")
+    setting = (f"`verify.angle` {np.degrees(verify['angle']):g}° per motion at {speed_text} rad/s, a pass "
+               f"within {verify['distance_threshold'] * 1000:g} mm")
+    sweep = folder / "shake_sensitivity"
+    if not (sweep / "verdicts.csv").is_file():
+        return {"shake_setting": setting, "shake_choice": "the paper gives none of the three; no sweep in this folder"}
+    return {"shake_setting": setting, "shake_choice": sensitivity_report.choice(sensitivity_report.load(sweep), verify,
+                                                                                     link)}
 
 
 def replicate_figures(shakes: pd.DataFrame) -> dict[str, str]:
@@ -570,5 +588,6 @@ def headline(data, begin: str, end: str) -> str:
                   f"{figures['motors_squeeze_hands_baseline']}; the same grasps squeezed (closing joints driven "
                   "0.2 rad past their closed angles, `reports/ablations/motors_squeeze.csv`) are "
                   f"{figures['motors_squeeze_hands_variant_reading']}: {figures['motors_squeeze_hands_variant']}."]
-    lines += ["", end]
+    shake = shake_figures(data.folder, data.run["params"]["verify"], "reports/shake_sensitivity.md")
+    lines += ["", f"The shake test: {shake['shake_setting']} (why: {shake['shake_choice']}).", "", end]
     return "\n".join(lines)

@@ -79,9 +79,10 @@ def verdict_at_distance(fell: np.ndarray, final_distance: np.ndarray, decided_by
     the hand's reach for good ("reach") had its top more than ``2 * recorded_threshold``
     below every point the hand can reach and could not rise (``geocage.sim.shake``), so it
     ends farther than ``2 * recorded_threshold - drift`` from the hand, the drift of the
-    hand's hold being a tenth of a millimetre at most (``benchmarks/bench_verify.py``): it
-    fails at every threshold up to ``2 * recorded_threshold`` (exactly, up to that tenth of
-    a millimetre at the top). Beyond that the verdict cannot be derived: ValueError.
+    hand's hold from its target being a fraction of a millimetre (0.26 mm the largest
+    ``benchmarks/bench_verify.py`` saw): it fails at every threshold up to
+    ``2 * recorded_threshold`` (exactly, but for a window of that drift at the top). Beyond
+    that the verdict cannot be derived: ValueError.
 
     Arrays of shape (n,); ``final_distance`` NaN where there is no hand.
     """
@@ -181,12 +182,11 @@ def flips(cells: pd.DataFrame, variant: str, reference: str = "base") -> pd.Data
     """The cells whose ``at_least_paper`` differs between ``variant`` and ``reference``: labels,
     both sides' passes and the paper's."""
     keys = ["hand", "cage", "object", "scale"]
-    a = cells[cells["variant"] == reference].set_index(keys)
-    b = cells[cells["variant"] == variant].set_index(keys)
-    joined = a[["ours", "n", "paper", "at_least_paper"]].join(b[["ours", "at_least_paper"]], rsuffix="_variant",
-                                                              how="inner")
+    a = cells[cells["variant"] == reference][keys + ["ours", "n", "paper", "at_least_paper"]]
+    b = cells[cells["variant"] == variant][keys + ["ours", "at_least_paper"]]
+    joined = a.merge(b, on=keys, suffixes=("", "_variant"), how="inner")
     changed = joined[joined["at_least_paper"] != joined["at_least_paper_variant"]]
-    return changed.reset_index()[keys + ["ours", "ours_variant", "n", "paper"]]
+    return changed.reset_index(drop=True)[keys + ["ours", "ours_variant", "n", "paper"]]
 
 
 def _log_likelihood(paper_passes: np.ndarray, paper_n: int, ours: np.ndarray, n: np.ndarray) -> np.ndarray:

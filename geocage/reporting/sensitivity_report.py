@@ -112,7 +112,8 @@ def success_section(data: SweepData, parameter: str) -> str:
 def cells_section(data: SweepData) -> str:
     """Per variant: the cells at or above the paper's rate, those Fisher's test separates, and how
     many cells flip against the params' run."""
-    lines = ["| variant | cells ≥ paper | p < 0.05 below / above | after BH below / above | flips against the params' run |",
+    lines = ["| variant | cells ≥ paper | p < 0.05 below / above | after BH below / above "
+             "| flips against the params' run |",
              "|---|---|---|---|---|"]
     points = [("params", 0.0, "base")] + [(parameter, value, name) for parameter, axis in data.axes.items()
                                          for value, name in axis if name != "base"]
@@ -182,7 +183,8 @@ def held_out_section(data: SweepData, name: str) -> str:
             row += f" {_percent(r['ours'] / r['n'])} | {_p(r['p'])} | {r['at_least_paper']} of {r['cells']} |"
         lines.append(row)
     totals = table.groupby("variant", sort=False)[["ours", "n", "paper", "paper_n", "at_least_paper", "cells"]].sum()
-    summary = "; ".join(f"{'params' if v == 'base' else 'fitted'}: {_percent(totals.loc[v, 'ours'] / totals.loc[v, 'n'])}"
+    summary = "; ".join(f"{'params' if v == 'base' else 'fitted'}: "
+                        f"{_percent(totals.loc[v, 'ours'] / totals.loc[v, 'n'])}"
                         f" ({totals.loc[v, 'at_least_paper']} of {totals.loc[v, 'cells']} cells ≥ paper)"
                         for v in shown)
     paper_rate = totals.iloc[0]["paper"] / totals.iloc[0]["paper_n"]
@@ -209,9 +211,8 @@ def run_section(data: SweepData) -> str:
 
 def render(data: SweepData) -> str:
     """The report's markdown."""
-    fits = {parameter: sens.net_fit(data.verdicts, data.paper, data.axes[parameter], data.info["base"][parameter],
-                                    parameter) for parameter in ("angle", "angular_speed")}
-    angle = fits["angle"]
+    fitted = fits(data)
+    angle = fitted["angle"]
     chosen = angle.names[angle.values.index(angle.best)]  # the best-fitting rotation, adopted or not
     parts = [
         "# What a verdict depends on: the shake test's parameters, varied",
@@ -220,7 +221,8 @@ def render(data: SweepData) -> str:
         "(`benchmarks/shake_sensitivity.py`). The paper fixes 10 motions of 100 steps and friction 1; it does not "
         "give the rotation per motion, its speed, or the distance that counts as \"still within a small distance "
         "of the hand\". Each is varied alone here, the others as in the params "
-        f"({_value('angle', data.info['base']['angle'])}, {_value('angular_speed', data.info['base']['angular_speed'])}, "
+        f"({_value('angle', data.info['base']['angle'])}, "
+        f"{_value('angular_speed', data.info['base']['angular_speed'])}, "
         f"{_value('distance_threshold', data.info['base']['distance_threshold'])}), on the same cached grasps. "
         "A turn that does not fit in 100 steps of 1/240 s (90° at π rad/s, 60° at π/2 rad/s) gets the steps it "
         "needs (120, 160), with no hold after it. The success distance needs no simulation: the run records "
@@ -250,7 +252,7 @@ def render(data: SweepData) -> str:
               "the best value found anew in each. The stated test for a new default: the best value's 95 % "
               "interval excludes the params' value **and** the 95 % interval of its gain over it lies above 0.",
               "", "### Rotation per motion", "", fit_section(angle), "",
-              "### Angular speed (at the params' rotation)", "", fit_section(fits["angular_speed"]), ""]
+              "### Angular speed (at the params' rotation)", "", fit_section(fitted["angular_speed"]), ""]
     parts += ["## The articulated hands, held out", "",
               "The four hands' columns were not used by the fit: under the fitted rotation they test it. "
               "Per hand and cage, our success over the paper's cells against the paper's, the CMH test "
@@ -260,13 +262,23 @@ def render(data: SweepData) -> str:
     if chosen != "base":
         parts += [f"### Cells that flip under the fitted rotation ({_value('angle', angle.best)})", "",
                   flips_section(data, chosen), ""]
-    parts += ["## Reading", "", reading(data, fits), ""]
+    parts += ["## Every flip, variant by variant", "",
+              "Each simulated variant's cells that change sides of the paper's rate against the params' run "
+              "(passes of 10 in the params' run, in the variant, and the paper's)."]
+    for parameter, axis in data.axes.items():
+        for value, name in axis:
+            if name == "base" or any(v.name == name and v.derived_from for v in data.variants):
+                continue
+            count = len(sens.flips(data.cells, name))
+            parts += ["", f"<details><summary>{PARAMETER_TITLES[parameter]} {_value(parameter, value)}: "
+                      f"{count} cells</summary>", "", flips_section(data, name), "", "</details>"]
+    parts += ["", "## Reading", "", reading(data, fitted), ""]
     return "\n".join(parts)
 
 
-def reading(data: SweepData, fits: dict[str, sens.NetFit]) -> str:
+def reading(data: SweepData, fitted: dict[str, sens.NetFit]) -> str:
     """The sentences the numbers support, generated from them."""
-    angle, speed = fits["angle"], fits["angular_speed"]
+    angle, speed = fitted["angle"], fitted["angular_speed"]
     if angle.best == angle.base:
         verdict = (f"The net's cells fit best at the params' own {_value('angle', angle.base)} per motion (95 % "
                    f"interval {_value('angle', angle.interval[0])} to {_value('angle', angle.interval[1])}): the "
@@ -282,7 +294,80 @@ def reading(data: SweepData, fits: dict[str, sens.NetFit]) -> str:
     speed_text = (f"The speed matters to the net's fit (best {_value('angular_speed', speed.best)}, clearly better)."
                   if speed.clearly_better else
                   f"The speed does not clearly change the net's fit (best {_value('angular_speed', speed.best)}).")
-    return f"{verdict} {speed_text}"
+    return " ".join([verdict, speed_text, _groups_reading(data), _distance_reading(data)])
+
+
+def _group_rate(data: SweepData, name: str, net: bool) -> float:
+    rows = data.verdicts[(data.verdicts["variant"] == name) & ((data.verdicts["hand"] == "net") == net)]
+    return float(rows["passed"].mean()) if len(rows) else float("nan")
+
+
+def _groups_reading(data: SweepData) -> str:
+    """How the net and the articulated hands each move between the smallest and largest rotation."""
+    axis = data.axes["angle"]
+    (low, low_name), (high, high_name) = axis[0], axis[-1]
+    texts, spans = [], []
+    for net, title in ((False, "the articulated hands' success"), (True, "the net's")):
+        first, last = _group_rate(data, low_name, net), _group_rate(data, high_name, net)
+        spans.append(last - first)
+        texts.append(f"{title} {'falls' if last < first else 'rises'} from {_percent1(first)} at {_value('angle', low)} "
+                     f"to {_percent1(last)} at {_value('angle', high)} "
+                     f"({_percent1(_group_rate(data, 'base', net))} at the params' "
+                     f"{_value('angle', data.info['base']['angle'])})")
+    hands, net = abs(spans[0]), abs(spans[1])
+    tail = (" The net, the one instrument the fit may use, barely sees the rotation, which is why it cannot pin it "
+            "down; the hands depend on it." if net < hands / 2 else "")
+    return f"Over all cells, {texts[0]}; {texts[1]}.{tail}"
+
+
+def _distance_reading(data: SweepData) -> str:
+    """How many verdicts the success distance changes."""
+    base = data.verdicts[data.verdicts["variant"] == "base"].set_index(sens.LABELS)["passed"]
+    texts = []
+    for value, name in data.axes["distance_threshold"]:
+        if name == "base":
+            continue
+        other = data.verdicts[data.verdicts["variant"] == name].set_index(sens.LABELS)["passed"]
+        changed = int((other.reindex(base.index) != base).sum())
+        texts.append(f"{changed} of {len(base)} at {_value('distance_threshold', value)}")
+    return ("The success distance changes almost nothing (verdicts that differ from the params' run: "
+            + ", ".join(texts) + "): an object still in the hand rests against it, and one that left it is far "
+            "away by the end.")
+
+
+def _percent1(x: float) -> str:
+    return f"{100 * x:.1f} %"
+
+
+def fits(data: SweepData) -> dict[str, sens.NetFit]:
+    """The net fit of the rotation and of the speed."""
+    return {parameter: sens.net_fit(data.verdicts, data.paper, data.axes[parameter], data.info["base"][parameter],
+                                    parameter) for parameter in ("angle", "angular_speed")}
+
+
+def choice(data: SweepData, verify: dict, link: str = "shake_sensitivity.md") -> str:
+    """One sentence for the Table I report: what the sweep says of the run's rotation per motion
+    (``verify``: the run's verify params), with a link to the sweep's report (``link``: its path
+    from where the sentence is read)."""
+    angle = fits(data)["angle"]
+    run_angle = math.degrees(verify["angle"])
+    interval = f"{_value('angle', angle.interval[0])} to {_value('angle', angle.interval[1])}"
+    fitted = (f"fitted on the net's {angle.cells} cells, the paper's rates are likeliest at "
+              f"{_value('angle', angle.best)} of the simulated {', '.join(_value('angle', v) for v in angle.values)} "
+              f"(95 % bootstrap interval {interval})")
+    if math.isclose(run_angle, angle.best, abs_tol=1e-6) and angle.best == angle.base:
+        why = "the run's value is the sweep's own and fits best"
+    elif math.isclose(run_angle, angle.best, abs_tol=1e-6) and angle.clearly_better:
+        why = (f"clearly better than the sweep's base {_value('angle', angle.base)} by the stated test, so it is "
+               "the default")
+    elif math.isclose(run_angle, angle.base, abs_tol=1e-6):
+        best, run = _value("angle", angle.best), _value("angle", run_angle)
+        why = (f"the run keeps {run} although {best} fits clearly better" if angle.clearly_better else
+               f"{best} is not clearly better than {run} by the stated test: the data do not pin the rotation "
+               "down, and the default stays")
+    else:
+        why = "this run's value is a setting, not the fit"
+    return f"{fitted}; {why} ([{link}]({link}))"
 
 
 def plot(data: SweepData, path: Path) -> None:
@@ -290,7 +375,7 @@ def plot(data: SweepData, path: Path) -> None:
     and the paper's mean as a dashed line."""
     plt = _pyplot()
     parameters = ["angle", "angular_speed", "distance_threshold"]
-    fig, axes = plt.subplots(2, 3, figsize=(11.5, 6.4), sharey=True, squeeze=False)
+    fig, axes = plt.subplots(2, 3, figsize=(13.0, 6.4), sharey=True, squeeze=False)
     table = data.success.set_index(["variant", "hand", "cage"])
     for row, cage in enumerate(("S2", "S1")):
         for col, parameter in enumerate(parameters):
@@ -317,7 +402,7 @@ def plot(data: SweepData, path: Path) -> None:
             if col == 0:
                 ax.set_ylabel("success, %")
             if col == 2:
-                ax.legend(fontsize=7, loc="lower right", frameon=False)
+                ax.legend(fontsize=7.5, loc="center left", bbox_to_anchor=(1.02, 0.5), frameon=False)
     fig.suptitle("Mean success against each shake parameter (95 % Wilson bands; dashed: the paper's mean; "
                  "dotted: the params' value)", fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.95))
