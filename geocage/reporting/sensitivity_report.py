@@ -19,9 +19,9 @@ import numpy as np
 import pandas as pd
 
 from geocage.reporting import sensitivity as sens
-from geocage.reporting.report import PAPER_TABLE
 from geocage.reporting.tables import HAND_COLOURS, HAND_MARKERS, _pyplot
 
+PAPER_TABLE = Path(__file__).resolve().parents[2] / "data" / "paper" / "table1.csv"  # as geocage.reporting.report's
 PARAMETER_TITLES = {"angle": "rotation per motion", "angular_speed": "angular speed",
                     "distance_threshold": "success distance"}
 UNITS = {"angle": "°", "angular_speed": " rad/s", "distance_threshold": " mm"}
