@@ -86,6 +86,8 @@ synthesize:               # the net of points; lengths in mean edge lengths of t
   net_offset: 2.0         # start this far out along the normal ...
   net_clearance: 0.2      # ... then move back until this gap to the object remains
   net_path_band: 1.0      # S1 net: ball vertices within this distance of the path P_r(p)
+  rankings: null          # null: scores.ranking's best centre (Table I) | a list of paper, holdable, random, random_holdable, local (geocage/scores/candidates.py)
+  candidates: 1           # per ranking, the best k centres at distinct places (label rank); neither is in a Table I key
   hand:                   # articulated hands (data/hands/*.yaml): placement and autoclose
     placement: ball           # ball: approach line through the ball's centre Z (S1: in the ring's plane) | point: through p
     approach: palm            # palm: the palm moves to its clearance, blocking fingers open (the paper) | any_link

@@ -44,25 +44,39 @@ from geocage.reporting.tables import (LatexUnavailable, comparison_markdown, plo
                                       table1_text)
 
 
+def table1_rows(results: pd.DataFrame, ranking: str) -> pd.DataFrame:
+    """The rows Table I is made of: the best centre (rank 1) of ``ranking`` (scores.ranking), every
+    row of a run that grasps nothing else."""
+    chosen = results["hand"].astype(str).eq("") | ((results["ranking"] == ranking) & (results["rank"] == 1))
+    return results[chosen]
+
+
 def run(ctx) -> dict:
     scores, verifies, shakes, certificates, timings = [], [], [], [], []
+    tags = ctx.context.get("centres", {})  # task name -> ranking and rank (synthesize.rankings / candidates)
     for name, folder in sorted(ctx.inputs.items()):
         meta = json.loads((folder / "meta.json").read_text())
+        centre = {"ranking": ctx.params["ranking"], "rank": 1, **tags.get(name, {})}
         timings.append({**{k: meta["label"].get(k) for k in ("object", "scale", "sample", "hand", "cage")},
                         **({"replicate": meta["label"]["replicate"]} if "replicate" in meta["label"] else {}),
                         "stage": meta["stage"], "wall_time_s": round(meta["wall_time"], 4)})
         if meta["stage"] == "scores":
-            scores.append({**meta["label"], **meta["summary"], "entity": entity_path("scores", meta["label"])})
+            if centre["ranking"] == ctx.params["ranking"]:  # another scored ranking's best: its grasps' rows only
+                scores.append({**meta["label"], **meta["summary"], "ranking": centre["ranking"],
+                               "entity": entity_path("scores", meta["label"])})
         elif meta["stage"] == "verify":
-            shake = {**json.loads((folder / "result.json").read_text()), "verify_key": folder.name,
-                     "entity": entity_path("verify", meta["label"]), "replicate": meta["label"].get("replicate", 1)}
+            entity = entity_path("verify", meta["label"])
+            if "ranking" in meta["label"]:  # as geocage.workflow.execute.StageContext.entity
+                entity += f"/{meta['label']['ranking']}/n{meta['label']['rank']}"
+            shake = {**json.loads((folder / "result.json").read_text()), **centre, "verify_key": folder.name,
+                     "entity": entity, "replicate": meta["label"].get("replicate", 1)}
             shakes.append(shake)
             if shake["replicate"] == 1:  # Table I's verdict; the others are verify.replicates > 1
                 verifies.append(shake)
         elif meta["stage"] == "certify":
             certificate = json.loads((folder / "certificate.json").read_text())
             certificate.pop("path", None)  # the poses stay in the artefact
-            certificates.append({**certificate, "certify_key": folder.name})
+            certificates.append({**certificate, **centre, "certify_key": folder.name})
     results = add_certificates(results_table(scores, verifies), certificates)
     replicated = len(shakes) > len(verifies)
     if replicated:  # verify.replicates > 1: every shake, and the passes per grasp
@@ -71,7 +85,7 @@ def run(ctx) -> dict:
         shake_rows.to_csv(ctx.out / "replicates.csv", index=False, float_format="%.6g")
         (ctx.out / "replicates.md").write_text(replicates_markdown(shake_rows))
     objects = ctx.params["objects"]
-    table = table1(results, objects)
+    table = table1(table1_rows(results, ctx.params["ranking"]), objects)
     results.to_csv(ctx.out / "results.csv", index=False, float_format="%.6g")
     timing_columns = ["object", "scale", "sample", "hand", "cage"] + (["replicate"] if replicated else [])
     pd.DataFrame(timings, columns=timing_columns + ["stage", "wall_time_s"]).to_csv(ctx.out / "timings.csv", index=False)

@@ -31,9 +31,10 @@ def add_certificates(results: pd.DataFrame, certificates: list[dict]) -> pd.Data
     ``certify_key`` (the artefact folder data/derived/certify/<key>/)."""
     table = results.copy()
     columns = {name: [] for name in CERTIFICATE_COLUMNS}
-    by_task = {(c["object"], float(c["scale"]), int(c["sample"]), c["hand"], c["cage"]): c for c in certificates}
+    by_task = {(c["object"], float(c["scale"]), int(c["sample"]), c["hand"], c["cage"], c.get("ranking", ""),
+                c.get("rank", 1)): c for c in certificates}
     for row in table.itertuples(index=False):
-        c = by_task.get((row.object, float(row.scale), int(row.sample), row.hand, row.cage), {})
+        c = by_task.get((row.object, float(row.scale), int(row.sample), row.hand, row.cage, row.ranking, row.rank), {})
         columns["certificate"].append(c.get("outcome", ""))
         columns["escape_lift"].append(c.get("lift"))
         columns["escape_lift_fraction"].append(c.get("lift_fraction"))

@@ -25,7 +25,7 @@ HAND_TITLES = {"net": "Net of points", "hexapus": "Hexapus hand", "two_finger": 
                "pr2_gripper": "PR2 gripper", "panda_hand": "Panda hand", "xarm_gripper": "xArm gripper"}
 SHORT_TITLES = {"net": "Net", "hexapus": "Hexapus", "two_finger": "2-finger", "schunk_sdh": "SDH",
                 "anthropomorphic": "Anthr.", "pr2_gripper": "PR2", "panda_hand": "Panda", "xarm_gripper": "xArm"}
-RESULT_COLUMNS = ["object", "scale", "sample", "hand", "cage", "sphere_score_pi", "winding_pi",
+RESULT_COLUMNS = ["object", "scale", "sample", "hand", "cage", "ranking", "rank", "sphere_score_pi", "winding_pi",
                   "winding_paper_pi", "total_curvature_pi", "sphere_vertex", "circle_vertex", "genus", "passed",
                   "fell", "final_distance", "displacement", "contact_steps", "steps", "decided_by",
                   "verify_key", "entity"]
@@ -56,7 +56,8 @@ def results_table(scores: list[dict], verifies: list[dict]) -> pd.DataFrame:
         sample, scale, hand, cage, passed, fell, final_distance, displacement,
         contact_steps, steps (simulated), decided_by (why the simulation stopped: floor,
         reach or end) and, to follow a row back, verify_key (the artefact folder
-        data/derived/verify/<key>/) and entity (its path in the object's recording)."""
+        data/derived/verify/<key>/) and entity (its path in the object's recording); ``ranking``
+        and ``rank``: whose centre the grasp is at (synthesize.rankings / candidates)."""
     by_task = {(s["object"], s["sample"], float(s["scale"])): s for s in scores}
     rows = []
     covered = set()
@@ -71,7 +72,8 @@ def results_table(scores: list[dict], verifies: list[dict]) -> pd.DataFrame:
         key = (v["object"], v["sample"], float(v["scale"]))
         covered.add(key)
         rows.append({"object": v["object"], "scale": float(v["scale"]), "sample": int(v["sample"]),
-                     "hand": v["hand"], "cage": v["cage"], **score_columns(by_task.get(key, {})),
+                     "hand": v["hand"], "cage": v["cage"], "ranking": v.get("ranking", ""), "rank": v.get("rank", 1),
+                     **score_columns(by_task.get(key, {})),
                      "passed": bool(v["passed"]), "fell": bool(v.get("fell", False)),
                      "final_distance": v.get("final_distance"), "displacement": v.get("displacement"),
                      "contact_steps": v.get("contact_steps"), "steps": v.get("steps"),
@@ -80,9 +82,11 @@ def results_table(scores: list[dict], verifies: list[dict]) -> pd.DataFrame:
     for key, s in by_task.items():
         if key not in covered:
             rows.append({"object": key[0], "scale": key[2], "sample": int(key[1]), "hand": "", "cage": "",
-                         **score_columns(s), "verify_key": "", "entity": s.get("entity", "")})
+                         "ranking": s.get("ranking", ""), "rank": None, **score_columns(s), "verify_key": "",
+                         "entity": s.get("entity", "")})
     table = pd.DataFrame(rows, columns=RESULT_COLUMNS)
-    return table.sort_values(["object", "scale", "sample", "cage", "hand"], kind="stable").reset_index(drop=True)
+    return table.sort_values(["object", "scale", "sample", "cage", "hand", "ranking", "rank"],
+                             kind="stable").reset_index(drop=True)
 
 
 def table1(results: pd.DataFrame, objects: list[str]) -> pd.DataFrame:

@@ -132,6 +132,9 @@ class Task:
                  for k in ("object", "sample", "scale", "hand", "cage") if k in self.label]
         if "replicate" in self.label:
             parts.append(f"shake {self.label['replicate']}")
+        tags = {**self.context.get("tags", {}), **{k: self.label[k] for k in ("ranking", "rank") if k in self.label}}
+        if tags:  # synthesize.rankings / candidates: which centre
+            parts.append(f"{tags['ranking']} #{tags['rank']}")
         return f"{self.stage}[{', '.join(parts)}]" if parts else self.stage
 
     def spec(self, root: Path) -> dict:

@@ -43,8 +43,12 @@ class StageContext:
 
     @property
     def entity(self) -> str:
-        """Entity path of this task in the object's recording: ``stage/k03/s4/...``."""
-        return entity_path(self.stage, self.label)
+        """Entity path of this task in the object's recording: ``stage/k03/s4/...``, then
+        ``<ranking>/n<rank>`` for a task of synthesize.rankings / candidates that is not Table I's."""
+        path = entity_path(self.stage, self.label)
+        if "ranking" in self.label:
+            path += f"/{self.label['ranking']}/n{self.label['rank']}"
+        return path
 
     def warn(self, message: str) -> None:
         self.warnings.append(message)

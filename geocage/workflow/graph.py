@@ -18,8 +18,10 @@ from geocage.digest import canonical_json, sha256_file
 from geocage.workflow.cache import PROJECT_ROOT, Task
 from geocage.workflow.params import Params, resolve_mesh_path
 
-STAGES = ["load", "noise", "reconstruct", "remesh", "decompose", "scores", "synthesize", "verify", "certify",
-          "aggregate"]
+SCORED = ("paper", "holdable")  # rankings the scores stage computes (geocage.scores.candidates.SCORED)
+
+STAGES = ["load", "noise", "reconstruct", "remesh", "decompose", "scores", "candidate", "synthesize", "verify",
+          "certify", "aggregate"]
 
 
 PAPER_TABLE = PROJECT_ROOT / "data" / "paper" / "table1.csv"
@@ -63,6 +65,58 @@ def verify_tasks(params: Params, label: dict, synth: Task, decompose: Task) -> l
     return tasks
 
 
+def _tagged(params: Params) -> bool:
+    """Whether the tasks carry ``ranking`` and ``rank`` tags: more than the scores' own best centre."""
+    chosen = params.synthesize.rankings
+    return params.synthesize.candidates > 1 or (chosen is not None and chosen != [params.scores.ranking])
+
+
+def centre_sources(params: Params, scores: Task, remesh: Task):
+    """(ranking, rank, cage, task) per centre to grasp on one noisy mesh and scale: the task whose
+    ``scores.npz`` names the centre. Rank 1 of a scored ranking is a scores task (``scores`` itself
+    for ``scores.ranking``; the same task a run with that ranking has), any other a candidate task."""
+    exp, label = params.experiment, scores.label
+    rankings = params.synthesize.rankings or [params.scores.ranking]
+    for ranking in rankings:
+        for cage in ("S2", "S1"):
+            for rank in range(1, params.synthesize.candidates + 1):
+                if rank == 1 and ranking in SCORED:
+                    source = scores if ranking == params.scores.ranking else Task(
+                        "scores", dict(label), {**scores.params, "ranking": ranking}, dict(scores.inputs),
+                        context={"tags": {"ranking": ranking, "rank": 1}})
+                else:
+                    seed = derive_seed(exp.seed, "centre", label["object"], label["sample"], label["scale"], cage)
+                    source = Task("candidate", {**label, "cage": cage, "ranking": ranking, "rank": rank},
+                                  {**scores.params, "ranking": ranking, "rank": rank, "seed": seed},
+                                  {"mesh": remesh})
+                yield ranking, rank, cage, source
+
+
+def grasp_tasks(params: Params, hand: str, cage: str, tags: dict, source: Task, remesh: Task, load: Task,
+                decompose: Task, hand_key: str | None, as_table1: bool) -> list[Task]:
+    """Synthesize, verify (x replicates) and certify of one hand at one centre. ``as_table1``: the
+    centre is a scores task's best, so the tasks keep Table I's labels (and keys); otherwise the
+    labels add ``ranking`` and ``rank``. ``tags`` name the ranking and rank in either case."""
+    exp = params.experiment
+    base = source.label
+    label = {"object": base["object"], "sample": base["sample"], "scale": base["scale"], "hand": hand, "cage": cage}
+    if not as_table1:
+        label.update(ranking=tags["ranking"], rank=tags["rank"])
+    context = {"tags": tags} if tags else {}
+    synth = Task("synthesize", label,
+                 {**params.synthesize.model_dump(exclude={"rankings", "candidates"}), **params.simulation.model_dump(),
+                  **({"hand_sha256": hand_key} if hand_key else {})},
+                 {"scores": source, "mesh": remesh, "original": load, "parts": decompose}, context=dict(context))
+    verifies = verify_tasks(params, label, synth, decompose)
+    for task in verifies:
+        task.context.update(context)
+    identity = [label[k] for k in ("object", "sample", "scale", "hand", "cage")]  # every ranking: the same seed
+    certify = Task("certify", label, {**params.certify.model_dump(),
+                                      "seed": derive_seed(exp.seed, "certify", *identity)},
+                   {"grasp": synth, "parts": decompose}, context=dict(context))
+    return [synth, *verifies, certify]
+
+
 def build_graph(params: Params, base: Path) -> list[Task]:
     """All tasks of the experiment, inputs before the tasks that read them."""
     exp = params.experiment
@@ -90,23 +144,23 @@ def build_graph(params: Params, base: Path) -> list[Task]:
                 scores = Task("scores", {"object": obj, "sample": k, "scale": s},
                               {**params.scores.model_dump(), "scale": s}, {"mesh": remesh})
                 tasks.append(scores)
-                for cage in ("S2", "S1"):
+                sources = {scores.key}
+                for ranking, rank, cage, source in centre_sources(params, scores, remesh):
+                    if source.key not in sources:  # a second scored ranking's scores task serves both cages
+                        sources.add(source.key)
+                        tasks += [] if source is scores else [source]
+                    tags = {} if not _tagged(params) else {"ranking": ranking, "rank": rank}
                     for hand in getattr(params.hands, cage):
-                        label = {"object": obj, "sample": k, "scale": s, "hand": hand, "cage": cage}
-                        synth = Task("synthesize", label,
-                                     {**params.synthesize.model_dump(), **params.simulation.model_dump(),
-                                      **({"hand_sha256": hand_keys[hand]} if hand in hand_keys else {})},
-                                     {"scores": scores, "mesh": remesh, "original": load, "parts": decompose})
-                        verifies = verify_tasks(params, label, synth, decompose)
-                        certify = Task("certify", label,
-                                       {**params.certify.model_dump(),
-                                        "seed": derive_seed(exp.seed, "certify", obj, k, s, hand, cage)},
-                                       {"grasp": synth, "parts": decompose})
-                        tasks += [synth, *verifies, certify]
+                        tasks += grasp_tasks(params, hand, cage, tags, source, remesh, load, decompose,
+                                             hand_keys.get(hand), rank == 1 and ranking in SCORED)
     results = {task.name: task for task in tasks if task.stage in ("scores", "verify", "certify")}
+    if len(results) != sum(task.stage in ("scores", "verify", "certify") for task in tasks):
+        raise AssertionError("two result tasks share a name: the aggregate would lose one")
+    tags = {name: task.context["tags"] for name, task in results.items() if task.context.get("tags")}
     tasks.append(Task("aggregate", {}, {**params.aggregate.model_dump(), "objects": list(exp.objects),
+                                        "ranking": params.scores.ranking,
                                         "samples": exp.samples, "sigma": params.noise.sigma,  # for the caption
                                         "paper_table_sha256": sha256_file(PAPER_TABLE),
                                         "certify_budget": params.certify.max_checks},
-                      results, context={"paper_table": str(PAPER_TABLE)}))
+                      results, context={"paper_table": str(PAPER_TABLE), **({"centres": tags} if tags else {})}))
     return tasks

@@ -212,6 +212,20 @@ class SynthesizeParams(_Section):
     net_path_band: float = Field(1.0, gt=0, description="S1 net: ball vertices within this many mean edge "
                                  "lengths of the path P_r(p)")
     hand: HandOptions = Field(HandOptions(), description="placement and autoclose of the articulated hands")
+    rankings: Union[list[Literal["paper", "holdable", "random", "random_holdable", "local"]], None] = Field(
+        None, description="which rankings' centres are grasped (graph level, in no key of Table I's tasks): null "
+        "= the best centre of scores.ranking, as Table I; or a list among paper, holdable, random (a seeded "
+        "uniform centre), random_holdable (uniform over the centres holdable accepts), local (the paper's S and W "
+        "of the one-ring ball): every task gets the labels ranking and rank (geocage/scores/candidates.py)")
+    candidates: int = Field(1, ge=1, le=20, description="per ranking, the best k centres at distinct places "
+                            "(balls apart; label rank 1..k); 1: the best centre only, as Table I")
+
+    @field_validator("rankings")
+    @classmethod
+    def _rankings_unique(cls, value):
+        if value is not None and (not value or len(set(value)) != len(value)):
+            raise ValueError(f"must name each ranking once and at least one, got {value}")
+        return value
 
 
 class VerifyParams(_Section):

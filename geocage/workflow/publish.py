@@ -74,12 +74,21 @@ def merge_object_recordings(tasks: list[Task], store: Store, out_dir: Path, expe
     folders) is linked instead of merging again."""
     by_object: dict[str, list[Path]] = {}
     entities: dict[str, list[str]] = {}  # the task entities of each object (aggregate: none, no layout)
+    seen: set[str] = set()
     for task in tasks:
         rrd = store.path(task.stage, task.key) / "recording.rrd"
+        entity = entity_path(task.stage, task.label)
+        if "ranking" in task.label:  # as geocage.workflow.execute.StageContext.entity
+            entity += f"/{task.label['ranking']}/n{task.label['rank']}"
+        if entity in seen and task.context.get("tags"):
+            # synthesize.rankings with both scored rankings: their best centres' tasks keep Table I's
+            # labels (and keys, and entities); the first listed is merged, the other stays in the store
+            continue
+        seen.add(entity)
         if rrd.is_file():
             by_object.setdefault(task.label.get("object", task.stage), []).append(rrd)
             if "object" in task.label:
-                entities.setdefault(task.label["object"], []).append(entity_path(task.stage, task.label))
+                entities.setdefault(task.label["object"], []).append(entity)
 
     def merge(obj: str, paths: list[Path]) -> Path | None:
         target = out_dir / f"{obj}.rrd"

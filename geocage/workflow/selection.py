@@ -5,13 +5,17 @@ from __future__ import annotations
 
 from geocage.workflow.cache import Task
 
-LABEL_KEYS = ("object", "sample", "scale", "hand", "cage", "replicate")
+LABEL_KEYS = ("object", "sample", "scale", "hand", "cage", "replicate", "ranking", "rank")
 
 
 def label_of(task: Task, name: str):
-    """A task's label ``name``, or None; a verify task without ``replicate`` is replicate 1."""
+    """A task's label ``name``, or None; a verify task without ``replicate`` is replicate 1; the
+    ``ranking`` and ``rank`` of a task of synthesize.rankings / candidates whose label is Table I's
+    come from its tags (geocage.workflow.graph)."""
     if name == "replicate" and task.stage == "verify":
         return task.label.get("replicate", 1)
+    if name in ("ranking", "rank") and name not in task.label:
+        return task.context.get("tags", {}).get(name)
     return task.label.get(name)
 
 
