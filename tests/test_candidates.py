@@ -216,3 +216,15 @@ def test_results_name_each_grasps_ranking_and_rank_and_table1_keeps_the_best(tmp
     assert table["net_S2_n"].tolist() == [1] and table["net_S1_n"].tolist() == [1]  # holdable's best only
     best = grasps[(grasps["ranking"] == "holdable") & (grasps["rank"] == 1)].set_index("cage")["passed"]
     assert table["net_S2"].iloc[0] == float(best["S2"]) and table["net_S1"].iloc[0] == float(best["S1"])
+
+    from geocage.reporting import baselines
+
+    rows = baselines.grasp_rows(results)
+    one, two = baselines.success_at(rows, 1), baselines.success_at(rows, 2)
+    merged = one.merge(two, on=["ranking", "hand", "cage"], suffixes=("_1", "_2"))
+    assert len(merged) == 4 and (merged["rate_2"] >= merged["rate_1"]).all()
+    expected = grasps.groupby(["ranking", "cage"])["passed"].any()  # one sample: success@2 = any of the two
+    assert merged.set_index(["ranking", "cage"])["rate_2"].sort_index().tolist() == \
+        expected.sort_index().astype(float).tolist()
+    assert (tmp_path / "reports").joinpath("results.csv").is_file()
+    assert "holdable against random" in baselines.render(rows)
