@@ -161,6 +161,9 @@ def plot(rows: pd.DataFrame, path: Path) -> None:
     for i, cage in enumerate(cages):
         for j, hand in enumerate(hands):
             ax = axes[i][j]
+            if one[(one["cage"] == cage) & (one["hand"] == hand)].empty:  # a hand of the other cage only
+                ax.set_visible(False)
+                continue
             for offset, table, label in ((-0.15, one, "success@1"), (0.15, many, f"success@{k}")):
                 part = table[(table["cage"] == cage) & (table["hand"] == hand)].set_index("ranking")
                 x = [n + offset for n, r in enumerate(rankings) if r in part.index]
@@ -176,10 +179,10 @@ def plot(rows: pd.DataFrame, path: Path) -> None:
             ax.set_title(f"{hand}, {cage}", fontsize=9)
             if j == 0:
                 ax.set_ylabel("success, %")
-            if i == 0 and j == len(hands) - 1:
-                ax.legend(fontsize=7, frameon=False)
-    fig.suptitle(f"Success per ranking: the best centre (circles) and any of the best {k} (squares), 95 % Wilson",
-                 fontsize=10)
+            if (i, j) == (0, 0):
+                ax.legend(fontsize=7, frameon=False, loc="lower left")
+    fig.suptitle(f"Success per ranking: the best centre (circles), any of the best {k} (squares);\n"
+                 "95 % Wilson intervals", fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.95))
     fig.savefig(path, dpi=110, metadata={"Software": None})
     plt.close(fig)
