@@ -44,8 +44,8 @@ def _add_selection_args(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--until", choices=STAGES, help="this stage and exactly the tasks it needs")
     group.add_argument("--only", choices=STAGES, help="only this stage's tasks (their inputs must be cached)")
     parser.add_argument("--where", metavar="LABEL=VALUE[,...]",
-                        help="only tasks with these labels (object, sample, scale, hand, cage, replicate; "
-                             "'|' between alternatives), and what they need: --where hand=schunk_sdh,scale=4|8")
+                        help="only tasks with these labels (object, sample, scale, hand, cage, replicate, ranking, "
+                             "rank; '|' between alternatives), and what they need: --where hand=schunk_sdh,scale=4|8")
 
 
 def _selected(args, graph):
