@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from geocage.reporting.tables import HAND_COLOURS, _pyplot, wilson_interval
+from geocage.reporting.tables import HAND_COLOURS, _pyplot, rates
 
 RANKING_ORDER = ("holdable", "paper", "random_holdable", "random", "local")
 HAND_ORDER = ("net", "hexapus", "two_finger", "schunk_sdh", "anthropomorphic")
@@ -40,27 +40,17 @@ def grasp_rows(results: pd.DataFrame) -> pd.DataFrame:
     return rows
 
 
-def _rates(frame: pd.DataFrame, by: list[str], column: str) -> pd.DataFrame:
-    grouped = frame.groupby(by, sort=False)[column]
-    out = grouped.agg(passes="sum", n="size").reset_index()
-    out["passes"] = out["passes"].astype(int)
-    out["rate"] = out["passes"] / out["n"]
-    bounds = [wilson_interval(k, n) for k, n in zip(out["passes"], out["n"])]
-    out["low"], out["high"] = [b[0] for b in bounds], [b[1] for b in bounds]
-    return out
-
-
 def success_at(rows: pd.DataFrame, k: int, by_scale: bool = False) -> pd.DataFrame:
     """Per ranking, hand and cage (and scale): samples passing with any of their first k candidates."""
     first = rows[rows["rank"] <= k]
     per_sample = first.groupby(["ranking", *CELL], sort=False)["passed"].any().reset_index()
-    return _rates(per_sample, ["ranking", "hand", "cage"] + (["scale"] if by_scale else []), "passed")
+    return rates(per_sample, ["ranking", "hand", "cage"] + (["scale"] if by_scale else []), "passed")
 
 
 def cage_rate(rows: pd.DataFrame) -> pd.DataFrame:
     """Per ranking, hand and cage: the rank-1 grasps the certificate finds no escape for."""
     first = rows[rows["rank"] == 1].assign(caged=lambda f: f["certificate"] == "no_escape_found")
-    return _rates(first, ["ranking", "hand", "cage"], "caged")
+    return rates(first, ["ranking", "hand", "cage"], "caged")
 
 
 def compare(table: pd.DataFrame, a: str = "holdable", b: str = "random", by=("hand", "cage")) -> pd.DataFrame:

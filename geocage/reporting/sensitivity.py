@@ -152,16 +152,10 @@ def sweep_axes(sweep: list[Variant], base: dict[str, float]) -> dict[str, list[t
 
 
 def success_table(verdicts: pd.DataFrame) -> pd.DataFrame:
-    """Per variant, hand and cage: passes, grasps, the rate and its 95 % Wilson interval."""
-    from geocage.reporting.tables import wilson_interval
+    """Per variant, hand and cage: passes, n (grasps), the rate and its 95 % Wilson interval."""
+    from geocage.reporting.tables import rates
 
-    grouped = verdicts.groupby(["variant", "hand", "cage"], sort=False)["passed"]
-    out = grouped.agg(passes="sum", grasps="size").reset_index()
-    out["passes"] = out["passes"].astype(int)
-    out["rate"] = out["passes"] / out["grasps"]
-    bounds = [wilson_interval(k, n) for k, n in zip(out["passes"], out["grasps"])]
-    out["low"], out["high"] = [b[0] for b in bounds], [b[1] for b in bounds]
-    return out
+    return rates(verdicts, ["variant", "hand", "cage"], "passed")
 
 
 def cell_status(verdicts: pd.DataFrame, paper: pd.DataFrame) -> pd.DataFrame:

@@ -42,6 +42,17 @@ def wilson_interval(successes: int, trials: int) -> tuple[float, float]:
     return float(interval.low), float(interval.high)
 
 
+def rates(frame: pd.DataFrame, by: list[str], column: str) -> pd.DataFrame:
+    """Per group of ``by``: ``passes`` (rows where bool ``column`` holds), ``n`` (rows), ``rate``
+    and its 95 % Wilson interval ``low``, ``high``."""
+    out = frame.groupby(by, sort=False)[column].agg(passes="sum", n="size").reset_index()
+    out["passes"] = out["passes"].astype(int)
+    out["rate"] = out["passes"] / out["n"]
+    bounds = [wilson_interval(k, n) for k, n in zip(out["passes"], out["n"])]
+    out["low"], out["high"] = [b[0] for b in bounds], [b[1] for b in bounds]
+    return out
+
+
 def sample_std(values) -> float:
     """Standard deviation over samples with ddof = 1 (0 for a single sample)."""
     values = np.asarray(values, dtype=float)
