@@ -45,10 +45,11 @@ def run_pipeline(params, store, reports, jobs: int, *overrides: str, until: str 
     subprocess.run(command, check=True, cwd=ROOT)
 
 
-def verify_table(params: Path, store: Store, overrides: list[str], hands=None, where: str | None = None) -> pd.DataFrame:
-    """Every verify task's label, passed and fell under the params with ``overrides`` (``-P``
-    strings), read from the store (the tasks must have run); only ``hands`` (names) and the
-    tasks ``where`` selects (pipeline.py's ``--where``) if given."""
+def verify_table(params: Path, store: Store, overrides: list[str], hands=None, where: str | None = None,
+                 fields=("passed", "fell")) -> pd.DataFrame:
+    """Every verify task's label and result ``fields`` (passed and fell by default) under the
+    params with ``overrides`` (``-P`` strings), read from the store (the tasks must have run);
+    only ``hands`` (names) and the tasks ``where`` selects (pipeline.py's ``--where``) if given."""
     loaded, base = load_params(params, overrides)
     tasks = build_graph(loaded, base)
     if where:
@@ -61,5 +62,5 @@ def verify_table(params: Path, store: Store, overrides: list[str], hands=None, w
             raise SystemExit(f"verify{task.label} with {' '.join(overrides) or 'the params'} is not computed: "
                              "run the pipeline first")
         result = json.loads((store.path(task.stage, task.key) / "result.json").read_text())
-        rows.append({**task.label, "passed": bool(result["passed"]), "fell": bool(result["fell"])})
+        rows.append({**task.label, **{k: bool(result[k]) if k in ("passed", "fell") else result[k] for k in fields}})
     return pd.DataFrame(rows)

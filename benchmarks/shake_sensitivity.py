@@ -37,31 +37,24 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from ablation import ablation_parser, run_pipeline  # noqa: E402
+from ablation import ablation_parser, run_pipeline, verify_table  # noqa: E402
 from ablation_paired import git_commit  # noqa: E402
 from machine import describe  # noqa: E402
 
 from geocage.reporting import sensitivity, sensitivity_report  # noqa: E402
 from geocage.workflow.cache import Store  # noqa: E402
-from geocage.workflow.graph import build_graph  # noqa: E402
 from geocage.workflow.params import load_params  # noqa: E402
 
 RESULT_FIELDS = ("passed", "fell", "final_distance", "decided_by", "steps")
 
 
 def verify_rows(params: Path, store: Store, overrides: list[str]) -> pd.DataFrame:
-    """Every verify task's label and result fields under the params with ``overrides``, from the store."""
-    loaded, base = load_params(params, overrides)
-    rows = []
-    for task in build_graph(loaded, base):
-        if task.stage != "verify" or task.label.get("replicate", 1) != 1:
-            continue
-        if store.check(task.stage, task.key) is not None:
-            raise SystemExit(f"verify{task.label} with {' '.join(overrides) or 'the params'} is not computed: "
-                             "run without --no-run first")
-        result = json.loads((store.path(task.stage, task.key) / "result.json").read_text())
-        rows.append({**{k: task.label[k] for k in sensitivity.LABELS}, **{k: result[k] for k in RESULT_FIELDS}})
-    return pd.DataFrame(rows)
+    """Every verify task's label and result fields under the params with ``overrides``, from the
+    store (replicate 1 only: the verdict Table I reports)."""
+    table = verify_table(params, store, overrides, fields=RESULT_FIELDS)
+    if "replicate" in table.columns:
+        table = table[table["replicate"].isna() | (table["replicate"] == 1)]
+    return table[sensitivity.LABELS + list(RESULT_FIELDS)].reset_index(drop=True)
 
 
 def main() -> None:

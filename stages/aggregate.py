@@ -37,6 +37,7 @@ import pandas as pd
 
 from geocage.reporting import recording
 from geocage.reporting.certificates import add_certificates, agreement_table, certificate_markdown, plot_certificates
+from geocage.reporting.centres import task_entity
 from geocage.reporting.entities import entity_path
 from geocage.reporting.replicates import add_replicate_counts, replicates_markdown, shake_table
 from geocage.reporting.tables import (LatexUnavailable, comparison_markdown, plot_paper_comparison,
@@ -65,11 +66,8 @@ def run(ctx) -> dict:
                 scores.append({**meta["label"], **meta["summary"], "ranking": centre["ranking"],
                                "entity": entity_path("scores", meta["label"])})
         elif meta["stage"] == "verify":
-            entity = entity_path("verify", meta["label"])
-            if "ranking" in meta["label"]:  # as geocage.workflow.execute.StageContext.entity
-                entity += f"/{meta['label']['ranking']}/n{meta['label']['rank']}"
             shake = {**json.loads((folder / "result.json").read_text()), **centre, "verify_key": folder.name,
-                     "entity": entity, "replicate": meta["label"].get("replicate", 1)}
+                     "entity": task_entity("verify", meta["label"]), "replicate": meta["label"].get("replicate", 1)}
             shakes.append(shake)
             if shake["replicate"] == 1:  # Table I's verdict; the others are verify.replicates > 1
                 verifies.append(shake)

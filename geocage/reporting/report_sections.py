@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from geocage.reporting.replicates import _percent, disagreement, grasp_fractions, variance_split
-from geocage.reporting.stats import (ALPHA, against_paper, expected_false_positives, mcnemar_test, paired_tests,
+from geocage.reporting.stats import (ALPHA, against_paper, expected_false_positives, mcnemar_test, p_text, paired_tests,
                                      pooled_tests, verdict_counts)
 from geocage.reporting.tables import HAND_TITLES
 
@@ -21,13 +21,6 @@ CAGE = {"S2": "S²", "S1": "S¹"}
 
 def percent(k: int, n: int) -> str:
     return f"{100 * k / n:.1f} %" if n else "–"
-
-
-def p_text(p: float) -> str:
-    """A p-value as the reports print it: 3 decimals, ``< 0.001`` below, ``–`` if undefined."""
-    if p is None or not np.isfinite(p):
-        return "–"
-    return "< 0.001" if p < 0.001 else f"{p:.3f}"
 
 
 def p_is(p: float, name: str = "p") -> str:

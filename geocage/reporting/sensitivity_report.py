@@ -19,6 +19,8 @@ import numpy as np
 import pandas as pd
 
 from geocage.reporting import sensitivity as sens
+from geocage.reporting.replicates import _percent as share
+from geocage.reporting.stats import p_text
 from geocage.reporting.tables import HAND_COLOURS, HAND_MARKERS, _pyplot
 
 PAPER_TABLE = Path(__file__).resolve().parents[2] / "data" / "paper" / "table1.csv"  # as geocage.reporting.report's
@@ -71,12 +73,6 @@ def _value(parameter: str, value: float) -> str:
 
 def _percent(x: float) -> str:
     return f"{100 * x:.0f} %"
-
-
-def _p(p: float) -> str:
-    if not np.isfinite(p):
-        return "–"
-    return "< 0.001" if p < 0.001 else f"{p:.3f}"
 
 
 def _hand_cages(data: SweepData) -> list[tuple[str, str]]:
@@ -180,7 +176,7 @@ def held_out_section(data: SweepData, name: str) -> str:
         row = f"| {hand} | {cage} | {_percent(first['paper'] / first['paper_n'])} |"
         for v in shown:
             r = group[group["variant"] == v].iloc[0]
-            row += f" {_percent(r['ours'] / r['n'])} | {_p(r['p'])} | {r['at_least_paper']} of {r['cells']} |"
+            row += f" {_percent(r['ours'] / r['n'])} | {p_text(r['p'])} | {r['at_least_paper']} of {r['cells']} |"
         lines.append(row)
     totals = table.groupby("variant", sort=False)[["ours", "n", "paper", "paper_n", "at_least_paper", "cells"]].sum()
     summary = "; ".join(f"{'params' if v == 'base' else 'fitted'}: "
@@ -310,9 +306,9 @@ def _groups_reading(data: SweepData) -> str:
     for net, title in ((False, "the articulated hands' success"), (True, "the net's")):
         first, last = _group_rate(data, low_name, net), _group_rate(data, high_name, net)
         spans.append(last - first)
-        texts.append(f"{title} {'falls' if last < first else 'rises'} from {_percent1(first)} at {_value('angle', low)} "
-                     f"to {_percent1(last)} at {_value('angle', high)} "
-                     f"({_percent1(_group_rate(data, 'base', net))} at the params' "
+        texts.append(f"{title} {'falls' if last < first else 'rises'} from {share(first)} at {_value('angle', low)} "
+                     f"to {share(last)} at {_value('angle', high)} "
+                     f"({share(_group_rate(data, 'base', net))} at the params' "
                      f"{_value('angle', data.info['base']['angle'])})")
     hands, net = abs(spans[0]), abs(spans[1])
     tail = (" The net, the one instrument the fit may use, barely sees the rotation, which is why it cannot pin it "
@@ -333,10 +329,6 @@ def _distance_reading(data: SweepData) -> str:
     return ("The success distance changes almost nothing (verdicts that differ from the params' run: "
             + ", ".join(texts) + "): an object still in the hand rests against it, and one that left it is far "
             "away by the end.")
-
-
-def _percent1(x: float) -> str:
-    return f"{100 * x:.1f} %"
 
 
 def fits(data: SweepData) -> dict[str, sens.NetFit]:

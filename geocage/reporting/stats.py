@@ -27,6 +27,13 @@ PAPER_SAMPLES = 10  # the paper's K: every rate of its Table I is passes / 10
 ALPHA = 0.05
 
 
+def p_text(p: float) -> str:
+    """A p-value as the reports print it: 3 decimals, ``< 0.001`` below, ``–`` if undefined."""
+    if p is None or not np.isfinite(p):
+        return "–"
+    return "< 0.001" if p < 0.001 else f"{p:.3f}"
+
+
 def fisher_p(ours_passes: int, ours_n: int, other_passes: int, other_n: int) -> float:
     """Two-sided Fisher exact p-value of passes / n on both sides."""
     from scipy.stats import fisher_exact

@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from geocage.reporting import recording
-from geocage.reporting.entities import entity_path, recording_id
+from geocage.reporting.centres import task_entity
+from geocage.reporting.entities import recording_id
 from geocage.workflow.cache import Store, library_version, stage_libraries, stage_sources
 
 LIBRARIES_RECORDED = ("numpy", "scipy", "trimesh", "open3d", "pymeshlab", "gpytoolbox",
@@ -45,10 +46,7 @@ class StageContext:
     def entity(self) -> str:
         """Entity path of this task in the object's recording: ``stage/k03/s4/...``, then
         ``<ranking>/n<rank>`` for a task of synthesize.rankings / candidates that is not Table I's."""
-        path = entity_path(self.stage, self.label)
-        if "ranking" in self.label:
-            path += f"/{self.label['ranking']}/n{self.label['rank']}"
-        return path
+        return task_entity(self.stage, self.label)
 
     def warn(self, message: str) -> None:
         self.warnings.append(message)

@@ -15,10 +15,9 @@ import hashlib
 from pathlib import Path
 
 from geocage.digest import canonical_json, sha256_file
+from geocage.scores.candidates import SCORED
 from geocage.workflow.cache import PROJECT_ROOT, Task
 from geocage.workflow.params import Params, resolve_mesh_path
-
-SCORED = ("paper", "holdable")  # rankings the scores stage computes (geocage.scores.candidates.SCORED)
 
 STAGES = ["load", "noise", "reconstruct", "remesh", "decompose", "scores", "candidate", "synthesize", "verify",
           "certify", "aggregate"]

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from geocage.digest import canonical_json
 from geocage.reporting import recording, viewer
-from geocage.reporting.entities import entity_path
+from geocage.reporting.centres import task_entity
 from geocage.workflow.cache import PROJECT_ROOT, Store, Task
 
 REPORT_FILES = ("results.csv", "timings.csv", "table1.csv", "table1.tex", "table1.txt", "table1.png",
@@ -77,9 +77,7 @@ def merge_object_recordings(tasks: list[Task], store: Store, out_dir: Path, expe
     seen: set[str] = set()
     for task in tasks:
         rrd = store.path(task.stage, task.key) / "recording.rrd"
-        entity = entity_path(task.stage, task.label)
-        if "ranking" in task.label:  # as geocage.workflow.execute.StageContext.entity
-            entity += f"/{task.label['ranking']}/n{task.label['rank']}"
+        entity = task_entity(task.stage, task.label)
         if entity in seen and task.context.get("tags"):
             # synthesize.rankings with both scored rankings: their best centres' tasks keep Table I's
             # labels (and keys, and entities); the first listed is merged, the other stays in the store
