@@ -89,3 +89,37 @@ def test_noiseless_cup_total_curvature_is_zero(noiseless):
 
     result = score_mesh(noiseless["cup"]["vertices"], noiseless["cup"]["faces"], radius=np.pi)
     assert abs(result.gauss_curvature.sum()) < 1e-9
+
+
+def _score_fields(result) -> dict:
+    """Every array a ScoreResult holds, with its winding paths and both rankings' first ten."""
+    fields = {name: value for name, value in vars(result).items() if isinstance(value, np.ndarray)}
+    paths = result._paths
+    fields.update({f"paths.{name}": getattr(paths, name) for name in paths.__dataclass_fields__})
+    fields["best_sphere"], fields["best_circle"] = result.best_sphere(10), result.best_circle(10)
+    return fields
+
+
+@pytest.mark.parametrize("ranking", ["holdable", "paper"])
+@pytest.mark.parametrize("name", OBJECTS)
+def test_compiled_winding_paths_equal_the_numpy_reference_on_table1_remeshes(noisy, name, ranking, monkeypatch):
+    """The compiled walk (geocage/scores/winding_kernels.py) gives every score, path and
+    chosen centre of the numpy walk bit for bit, at every Table I scale of the object."""
+    import functools
+
+    from geocage.scores import scoring, winding
+    from geocage.workflow.params import load_params
+
+    params, _ = load_params(Path(__file__).resolve().parent.parent / "params.yaml")
+    vertices, faces = noisy[name]["vertices"], noisy[name]["faces"]
+    for scale in params.experiment.scales[name]:
+        compiled = _score_fields(scoring.score_mesh(vertices, faces, np.pi / scale, ranking=ranking))
+        with monkeypatch.context() as patch:
+            patch.setattr(scoring, "winding_paths", functools.partial(winding.winding_paths, compiled=False))
+            reference = _score_fields(scoring.score_mesh(vertices, faces, np.pi / scale, ranking=ranking))
+        assert compiled.keys() == reference.keys()
+        for field, value in reference.items():
+            value, other = np.asarray(value), np.asarray(compiled[field])
+            assert value.dtype == other.dtype and value.shape == other.shape, (scale, field)
+            assert value.tobytes() == other.tobytes(), (scale, field)
+        assert len(compiled["paths.vertex"]) > len(vertices)  # paths were walked

@@ -693,3 +693,51 @@ def test_single_triangle_and_integer_input():
     result = score_mesh(np.eye(3, dtype=int), np.array([[0, 1, 2]], dtype=np.int32), 10.0)
     assert abs(result.gauss_curvature.sum() - TWO_PI) < GB_TOL
     assert (result.ball_sizes == 3).all() and np.isfinite(result.winding).all()
+
+
+def _paths_of(vertices, faces, radius, compiled):
+    from geocage.scores import scoring
+    from geocage.scores.geodesic import ball_moments, principal_axes
+
+    vertices, faces, radius = scoring.check_inputs(vertices, faces, radius, "hops", "endpoints")
+    surface = scoring._surface(vertices, faces)
+    balls, _ = scoring._balls(surface.graph, vertices, surface.faces, radius, "hops", "vertices")
+    _, _, centres, covariances = ball_moments(balls, vertices, surface.curvature)
+    twins, slots = winding.face_twins(surface.faces, len(vertices))
+    return winding.winding_paths(vertices, surface.faces, twins, slots, balls, surface.graph.neighbours, centres,
+                                 principal_axes(covariances), compiled=compiled)
+
+
+@pytest.mark.parametrize("mesh, radius, loops", [(lambda: ellipsoid(2), 0.6, False), (bumpy_sphere, 10.0, True),
+                                                 (lambda: torus(24, 12), 1.2, False),
+                                                 (lambda: torus(24, 12), 1.6, True),
+                                                 (lambda: double_torus(), 1.2, True),
+                                                 (lambda: double_torus(), 3.0, True)],
+                         ids=["ellipsoid", "bumpy-sphere-whole", "torus-open", "torus-loops", "double-torus",
+                              "double-torus-whole"])
+def test_compiled_walk_equals_the_numpy_walk(mesh, radius, loops, monkeypatch):
+    vertices, faces = mesh()
+    stalls = []
+    nearest = winding._nearest_crossing_faces
+    monkeypatch.setattr(winding, "_nearest_crossing_faces", lambda centre, *a: stalls.append(len(centre))
+                        or nearest(centre, *a))
+    compiled, reference = _paths_of(vertices, faces, radius, True), _paths_of(vertices, faces, radius, False)
+    for name in reference.__dataclass_fields__:
+        a, b = getattr(reference, name), getattr(compiled, name)
+        assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes(), name
+    assert reference.closed.any() == loops  # closed loops are compared where the case has them
+    if radius == 10.0:
+        assert stalls and stalls[0] == stalls[1] > 0  # both walks stalled on the same centres
+
+
+def test_compiled_walk_equals_the_numpy_walk_on_open_and_inconsistent_meshes():
+    vertices, faces = torus(16, 8)
+    open_faces = faces[np.arange(len(faces)) % 7 != 0]            # holes: chains end at boundaries
+    flipped = faces.copy()
+    flipped[::5] = flipped[::5, ::-1]                              # inconsistently oriented edges
+    for f in (open_faces, flipped):
+        kept = np.unique(f)
+        compiled, reference = _paths_of(vertices, f, 1.0, True), _paths_of(vertices, f, 1.0, False)
+        for name in reference.__dataclass_fields__:
+            assert getattr(reference, name).tobytes() == getattr(compiled, name).tobytes(), name
+        assert len(kept) and len(reference.vertex)

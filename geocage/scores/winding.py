@@ -1,7 +1,9 @@
 """The winding path P_r(p) of every geodesic ball and its winding angles (paper Sec. IV-C, Fig. 5).
 
-Pure functions on arrays; coordinates in object units, angles in radians. Every centre's
-path is walked at once, one face per numpy step; nothing loops over vertices in Python.
+Pure functions on arrays; coordinates in object units, angles in radians. The paths are
+walked in compiled loops (geocage/scores/winding_kernels.py), everything else is numpy over
+all crossings at once; the numpy walk, every centre one face per numpy step, is kept as the
+reference (``compiled=False``).
 
 Definitions (what the code computes, exactly)
 ---------------------------------------------
@@ -56,6 +58,8 @@ from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
+
+from geocage.scores import winding_kernels
 
 TWO_PI = 2.0 * np.pi
 
@@ -220,8 +224,44 @@ def _crossing_faces_at(centre, vertex, faces, around, balls, planes):
     return best
 
 
+def _plane_arrays(planes: _Planes) -> tuple:
+    """What the compiled kernels read of the planes and of the balls, in their argument order."""
+    return (planes.x, planes.y, planes.z, planes.ax, planes.ay, planes.az, planes.offset)
+
+
+def _ball_arrays(balls) -> tuple:
+    return (balls.node_map(), balls.words, balls.cluster_of, balls.bit_of)
+
+
 def seed_faces(balls, faces, neighbours, vertices, planes) -> np.ndarray:
     """Seed face of every centre's winding path; (n,) int64, -1 when the ball has none.
+
+    The descent of :func:`seed_faces_numpy` (its docstring has the definition), one centre
+    at a time in a compiled loop; a stalled descent's seed as there.
+    """
+    around = _VertexFaces(faces, balls.n_vertices)
+    seed = winding_kernels.seed_kernel(*_plane_arrays(planes), neighbours, faces, around.first,
+                                       around.face, *_ball_arrays(balls))
+    stalled = np.nonzero(seed == winding_kernels.STALLED)[0]
+    if len(stalled):
+        seed[stalled] = _nearest_crossing_faces(stalled, faces, balls, vertices, planes)
+    return seed
+
+
+def walk_chains(seed, edges: "_SeedEdges", faces, twins, slots, balls, planes) -> tuple["_Walk", np.ndarray]:
+    """:func:`walk_chains_numpy` in a compiled loop, one centre at a time: the same rows
+    (in another order, which nothing downstream depends on) and the same ``closed``."""
+    twin_code = np.where(twins >= 0, twins * 3 + slots, -1).ravel()
+    ints, heights, closed = winding_kernels.walk_kernel(
+        seed, edges.p, edges.k, edges.u, edges.w, edges.d_u, edges.d_w, np.ascontiguousarray(faces.ravel()),
+        twin_code, *_plane_arrays(planes), *_ball_arrays(balls))
+    return _Walk(who=ints[0], forward=ints[1], u=ints[2], w=ints[3], d_u=heights[0], d_w=heights[1],
+                 step=ints[4]), closed
+
+
+def seed_faces_numpy(balls, faces, neighbours, vertices, planes) -> np.ndarray:
+    """Seed face of every centre's winding path; (n,) int64, -1 when the ball has none
+    (the numpy reference of :func:`seed_faces`, one descent step of every centre per call).
 
     From q = p: while no crossing face has q as a vertex, step to q's ball neighbour of
     smallest |d| (lowest index on a tie) if that |d| is smaller than |d(q)|. The seed is
@@ -397,19 +437,21 @@ class _Crossings(NamedTuple):
     ptr: np.ndarray
 
 
-def winding_paths(vertices, faces, twins, slots, balls, neighbours, centres, axes):
+def winding_paths(vertices, faces, twins, slots, balls, neighbours, centres, axes, compiled: bool = True):
     """Walk every centre's winding path from its seed face along the plane, both ways.
 
-    All walkers (two per centre: forward across entry edges, backward across exit edges)
-    advance one face per numpy step; a step only decides the next crossing edge, and the
-    crossing points, turns and path vertices are computed afterwards in one pass.
-    Returns a :class:`WindingPaths`.
+    Two walkers per centre (forward across entry edges, backward across exit edges) only
+    decide the crossing edges, in compiled loops (geocage/scores/winding_kernels.py; with
+    ``compiled=False`` the numpy reference, every walker one face per numpy step); the
+    crossing points, turns and path vertices are computed afterwards in one numpy pass.
+    Both give the same bytes. Returns a :class:`WindingPaths`.
     """
     n = len(vertices)
     planes = _Planes(vertices, centres, axes)
-    seed = seed_faces(balls, faces, neighbours, vertices, planes)
+    seeding, walking = (seed_faces, walk_chains) if compiled else (seed_faces_numpy, walk_chains_numpy)
+    seed = seeding(balls, faces, neighbours, vertices, planes)
     edges = _seed_edges(seed, faces, planes)
-    walk, closed = _walk_chains(seed, edges, faces, twins, slots, balls, planes)
+    walk, closed = walking(seed, edges, faces, twins, slots, balls, planes)
     crossings = _path_order(walk, edges, closed, n)
     along = _plane_coordinates(crossings, planes, centres, axes)
     theta, path, cross_u, cross_w, plane_x, plane_y = _in_path_order(crossings, closed, along)
@@ -441,9 +483,9 @@ def _seed_edges(seed: np.ndarray, faces: np.ndarray, planes: _Planes) -> _SeedEd
     return _SeedEdges(p=p, who=p[both], k=k, u=u, w=w, d_u=d_u, d_w=d_w)
 
 
-def _walk_chains(seed, edges: _SeedEdges, faces, twins, slots, balls, planes) -> tuple[_Walk, np.ndarray]:
+def walk_chains_numpy(seed, edges: _SeedEdges, faces, twins, slots, balls, planes) -> tuple[_Walk, np.ndarray]:
     """Walk both ways from every seed face, one face per numpy step, until each chain ends
-    or its two walkers meet.
+    or its two walkers meet (the numpy reference of :func:`walk_chains`).
 
     seed : (n,) int64 ; edges : the seeds' :class:`_SeedEdges` ; faces, twins, slots :
     (m, 3) int64 (:func:`face_twins`). Returns the crossed edges (a :class:`_Walk`) and

@@ -1,0 +1,186 @@
+"""Compiled kernels (numba) of the winding-path walk in :mod:`geocage.scores.winding`.
+
+The numpy versions there (``seed_faces_numpy``, ``walk_chains_numpy``) advance every centre
+one step per numpy call, so their cost is the longest path's number of steps times a few dozen
+array operations, whatever the mesh's size; these walk one centre after another in compiled
+loops. They are the same definitions with the same float operations in the same order, so
+every seed face, crossed edge and height is bit for bit what the numpy versions give (tests
+compare them on every Table I remesh):
+
+* a height is ``((x_v a_x + y_v a_y) + z_v a_z) - Z . A`` (``_Planes`` in winding.py);
+* ball membership reads :class:`~geocage.scores.geodesic.BallSets`'s packed words through its
+  node map, as ``contains_keyed`` does;
+* the two walkers of a centre advance in lock step, and meet as in ``walk_chains_numpy``:
+  a walker whose next face is where the other stands, or the backward one whose next face is
+  the forward one's next face in the same step, stops and closes the loop.
+
+Arrays in, arrays out; indices int64, heights float64.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+STALLED = -2  # seed of a centre whose descent stalled (winding.py finds its seed another way)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _inside(node_map, words, cluster_of, bit_of, p, v):  # pragma: no cover - compiled
+    """Vertex v lies in the ball of centre p."""
+    node = node_map[cluster_of[p], v]
+    if node < 0:
+        return False
+    bit = bit_of[p]
+    return ((words[node, bit // 64] >> np.uint64(bit % 64)) & np.uint64(1)) == np.uint64(1)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _height(x, y, z, ax, ay, az, offset, p, v):  # pragma: no cover - compiled
+    """Height of vertex v over the plane of centre p (winding._Planes, same operations)."""
+    return x[v] * ax[p] + y[v] * ay[p] + z[v] * az[p] - offset[p]
+
+
+@numba.njit(cache=True, nogil=True)
+def seed_kernel(x, y, z, ax, ay, az, offset, neighbours, faces, around_first, around_face,
+                node_map, words, cluster_of, bit_of):  # pragma: no cover - compiled
+    """Seed face of every centre by the descent of ``winding.seed_faces_numpy``; (n,) int64,
+    -1 when the ball has none, STALLED where the descent stalls at a local minimum of |d|.
+
+    x, y, z, ax, ay, az, offset : (n,) float64, vertex coordinates, the centres' axes and
+    Z . A ; neighbours : (n + 1, d + 1) int64 (MeshGraph.neighbours) ; faces : (m, 3) int64 ;
+    around_first (n + 1,), around_face (3 m,) int64: faces round each vertex (CSR) ;
+    node_map, words, cluster_of, bit_of : the BallSets arrays.
+    """
+    n, m, width = len(x), faces.shape[0], neighbours.shape[1]
+    seed = np.full(n, -1, dtype=np.int64)
+    for p in range(n):
+        q = p
+        h_q = _height(x, y, z, ax, ay, az, offset, p, q)
+        while True:
+            other_side = False
+            low, nearest = np.inf, n
+            for slot in range(1, width):
+                s = neighbours[q, slot]
+                a = np.inf
+                if s < n and _inside(node_map, words, cluster_of, bit_of, p, s):
+                    h = _height(x, y, z, ax, ay, az, offset, p, s)
+                    if (h >= 0.0) != (h_q >= 0.0):
+                        other_side = True
+                    a = abs(h)
+                if a < low or (a == low and s < nearest):
+                    low, nearest = a, s
+            if other_side:
+                best = m
+                for index in range(around_first[q], around_first[q + 1]):
+                    f = around_face[index]
+                    if f >= best:
+                        continue
+                    positive, inside = 0, True
+                    for corner in range(3):
+                        v = faces[f, corner]
+                        if not _inside(node_map, words, cluster_of, bit_of, p, v):
+                            inside = False
+                            break
+                        if _height(x, y, z, ax, ay, az, offset, p, v) >= 0.0:
+                            positive += 1
+                    if inside and 0 < positive < 3:
+                        best = f
+                if best < m:
+                    seed[p] = best
+                    break
+            if low < abs(h_q):
+                q = nearest
+                h_q = _height(x, y, z, ax, ay, az, offset, p, q)
+            else:
+                seed[p] = STALLED
+                break
+    return seed
+
+
+@numba.njit(cache=True, nogil=True)
+def walk_kernel(seed, p, k, u, w, d_u, d_w, face_flat, twin_code, x, y, z, ax, ay, az, offset,
+                node_map, words, cluster_of, bit_of):  # pragma: no cover - compiled
+    """Walk both ways from every seed face until each chain ends or its walkers meet
+    (``winding.walk_chains_numpy``, one centre at a time).
+
+    seed : (n,) int64 ; p : (s,) int64, centres with a seed ; k, u, w, d_u, d_w : (2 s,) the
+    seeds' exit edges then their entry edges (winding._SeedEdges) ; face_flat : (3 m,) int64 ;
+    twin_code : (3 m,) int64, 3 * twin face + slot of the reversed edge there, -1 for none.
+    Returns the walk's rows, ints (5, r) int64 [who, forward, u, w, step] and heights (2, r)
+    float64 [d_u, d_w], in walker order, then step order; and closed (n,) bool.
+    """
+    closed = np.zeros(len(seed), dtype=np.bool_)
+    arrays = (seed, p, k, u, w, d_u, d_w, face_flat, twin_code, x, y, z, ax, ay, az, offset, node_map, words,
+              cluster_of, bit_of)
+    # twice: first counting the rows, then filling arrays of that size
+    count = _walk_centres(np.empty((5, 0), dtype=np.int64), np.empty((2, 0)), closed, False, *arrays)
+    ints, heights = np.empty((5, count), dtype=np.int64), np.empty((2, count))
+    _walk_centres(ints, heights, closed, True, *arrays)
+    return ints, heights, closed
+
+
+@numba.njit(cache=True, nogil=True)
+def _walk_centres(ints, heights, closed, store, seed, p, k, u, w, d_u, d_w, face_flat, twin_code,
+                  x, y, z, ax, ay, az, offset, node_map, words, cluster_of, bit_of):  # pragma: no cover - compiled
+    """Walk every centre; write its rows into ``ints`` and ``heights`` if ``store``, and whether
+    its path closes into ``closed``. Returns the number of rows."""
+    s, count = len(p), 0
+    r_who, r_forward, r_u, r_w, r_step = ints[0], ints[1], ints[2], ints[3], ints[4]
+    r_du, r_dw = heights[0], heights[1]
+    face = np.empty(2, dtype=np.int64)
+    slot = np.empty(2, dtype=np.int64)
+    end_u = np.empty(2, dtype=np.int64)
+    end_w = np.empty(2, dtype=np.int64)
+    h_u = np.empty(2)
+    h_w = np.empty(2)
+    active = np.empty(2, dtype=np.bool_)
+    code = np.empty(2, dtype=np.int64)
+    nxt = np.empty(2, dtype=np.int64)
+    meet = np.empty(2, dtype=np.bool_)
+    for i in range(s):
+        c = p[i]
+        for direction in range(2):  # 0: backward, across exit edges (row i); 1: forward (row s + i)
+            row = i + direction * s
+            face[direction], slot[direction] = seed[c], k[row]
+            end_u[direction], end_w[direction] = u[row], w[row]
+            h_u[direction], h_w[direction] = d_u[row], d_w[row]
+            active[direction] = True
+        step, loop = 0, False
+        while active[0] or active[1]:
+            for direction in range(2):
+                if active[direction]:
+                    code[direction] = twin_code[face[direction] * 3 + slot[direction]]
+                    nxt[direction] = code[direction] // 3 if code[direction] >= 0 else -1
+            # forward's next face is where backward stands, or both want the same face (backward yields)
+            wanted_forward = nxt[1] if active[1] else -1
+            meet[0] = active[0] and (nxt[0] == face[1] or nxt[0] == wanted_forward)
+            meet[1] = active[1] and nxt[1] == face[0]
+            for direction in range(2):
+                if not active[direction]:
+                    continue
+                if code[direction] < 0 or meet[direction]:
+                    loop = loop or code[direction] >= 0
+                    active[direction] = False
+                    continue
+                j = code[direction] % 3
+                third = face_flat[code[direction] - j + (j + 2) % 3]
+                if not _inside(node_map, words, cluster_of, bit_of, c, third):
+                    active[direction] = False
+                    continue
+                d_t = _height(x, y, z, ax, ay, az, offset, c, third)
+                face[direction] = nxt[direction]
+                # the face's next crossing edge is (u, third) when third is on w's side, else (third, w)
+                if (d_t >= 0.0) == (h_w[direction] >= 0.0):
+                    slot[direction] = (j + 1) % 3
+                    end_w[direction], h_w[direction] = third, d_t
+                else:
+                    slot[direction] = (j + 2) % 3
+                    end_u[direction], h_u[direction] = third, d_t
+                if store:
+                    r_who[count], r_forward[count], r_u[count], r_w[count] = c, direction, end_u[direction], end_w[direction]
+                    r_du[count], r_dw[count], r_step[count] = h_u[direction], h_w[direction], step
+                count += 1
+            step += 1
+        closed[c] = loop
+    return count
