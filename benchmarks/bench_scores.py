@@ -21,6 +21,19 @@ loaded from git history into a temporary folder; it ranked eagerly inside score_
 and the best S2 and S1 centre: what the grasp uses) and ``holdable`` top (the first
 ``top`` of both, which the stage keeps and draws). Writes
 benchmarks/results/bench_scores.csv and prints the machine and its load.
+
+The absolute view (``--absolute``, on by default; ``--only-absolute`` skips the rest) times
+score_mesh itself, as the scores stage calls it, on real remeshes read from the store: Table I's
+(params.yaml, samples 1..``--samples``, each object at its Table I scales) and meshes it was
+not tuned on (the objects of params/extra.yaml that are not Table I's, at scales 1, 4, 8):
+per mesh and scale one warm-up and ``--calls`` timed calls, and per set and scale the median
+of the meshes' medians and the worst single call, for the compiled walk and, in the same run
+and order, the numpy walk it replaced (``winding_paths(compiled=False)``: the code before,
+unchanged but for its name), beside the figure recorded before the change (BEFORE_MS). The
+first compiled call in a fresh process, with numba's cache empty and with it filled, is
+timed separately. Writes benchmarks/results/bench_scores_absolute.csv. The remeshes must be
+in the store: ``python pipeline.py --until remesh`` and the same with
+``--params params/extra.yaml``.
 """
 
 from __future__ import annotations
@@ -51,6 +64,12 @@ TARGET_SMALL_S = 0.050   # seconds, 1,000 vertices, every scale
 TARGET_LARGE_S = 2.0     # seconds, 20,000 vertices, s = 8
 RESULTS = ROOT / "benchmarks" / "results" / "bench_scores.csv"
 BASELINE = "25c28ba"  # the last commit with the paper's ranking only
+ABSOLUTE = ROOT / "benchmarks" / "results" / "bench_scores_absolute.csv"
+TARGET_MEDIAN_MS, TARGET_WORST_MS = 20.0, 40.0   # issue 39, per 1000-vertex mesh at every scale
+# Recorded before the compiled walk (issue 39: a quiet 2-core machine, hold-out remeshes of about
+# 1,000 vertices, five timed calls after a warm-up, scales 1, 4, 8): median and worst over all.
+BEFORE_MS = {"median": 62.0, "worst": 128.5}
+HOLD_OUT_SCALES = (1, 4, 8)
 TOP = 5               # params.yaml scores.top
 
 
@@ -270,6 +289,12 @@ def _arguments(argv) -> argparse.Namespace:
     parser.add_argument("--large", type=int, default=20000, help="vertices of the large remesh (0 = skip)")
     parser.add_argument("--no-naive", action="store_true", help="skip the naive reference")
     parser.add_argument("--baseline", default=BASELINE, help="commit whose score_mesh is timed beside")
+    parser.add_argument("--absolute", action=argparse.BooleanOptionalAction, default=True,
+                        help="time score_mesh on the store's Table I and hold-out remeshes")
+    parser.add_argument("--only-absolute", action="store_true", help="the absolute view only")
+    parser.add_argument("--store", default=str(ROOT / "data" / "derived"), help="artefact store with the remeshes")
+    parser.add_argument("--samples", type=int, default=5, help="samples per object (absolute view)")
+    parser.add_argument("--calls", type=int, default=5, help="timed calls per mesh and scale (absolute view)")
     return parser.parse_args(argv)
 
 
@@ -344,10 +369,125 @@ def _print_case(name, n, scale, times: dict, target: float, naive_s, agree) -> N
           + (f"  naive: max|dS| {agree[0]:.1e}, W equal on {agree[1]:.1%}" if agree else ""))
 
 
+# ----------------------------------------------------------------------------- absolute view
+
+def store_remeshes(params_file: Path, store: Path, samples: int, skip: tuple = (), scales=None) -> list[tuple]:
+    """[(object, sample, scales, vertices, faces)]: the remeshes of a params file's objects
+    (those not in ``skip``), samples 1..samples, read from the store, each with the file's
+    scales for it (or ``scales``); exits with the command to run when one is missing."""
+    from geocage.mesh.io import read_ply
+    from geocage.workflow.cache import Store
+    from geocage.workflow.graph import build_graph
+    from geocage.workflow.params import load_params
+
+    params, base = load_params(params_file)
+    found, missing = [], []
+    for task in build_graph(params, base):
+        obj, sample = task.label.get("object"), task.label.get("sample")
+        if task.stage != "remesh" or obj in skip or sample > samples:
+            continue
+        folder = Store(store).path("remesh", task.key)
+        if not (folder / "mesh.ply").is_file():
+            missing.append(task.name)
+            continue
+        found.append((obj, sample, tuple(scales or params.experiment.scales_for(obj)), *read_ply(folder / "mesh.ply")))
+    if missing:
+        raise SystemExit(f"{len(missing)} remeshes of {params_file.name} are not in {store} (first: {missing[0]}); "
+                         f"run: python pipeline.py --params {params_file.relative_to(ROOT)} --until remesh")
+    return found
+
+
+def _time_calls(function, calls: int) -> list[float]:
+    function()  # warm-up
+    times = []
+    for _ in range(calls):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return times
+
+
+def first_call_seconds() -> dict:
+    """Seconds of the first score_mesh call in a fresh process (a 300-vertex sphere, scale 1),
+    with numba's cache empty (compiling every kernel) and then filled."""
+    import subprocess
+    import tempfile
+
+    code = ("import time, numpy as np, trimesh; from geocage.scores.scoring import score_mesh; "
+            "m = trimesh.creation.icosphere(3); t = time.perf_counter(); "
+            "score_mesh(m.vertices, m.faces, np.pi).best_circle(1); print(time.perf_counter() - t)")
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(__import__("os").environ, NUMBA_CACHE_DIR=cache)
+        for name in ("compile", "cached"):
+            done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
+                                  check=True)
+            out[name] = float(done.stdout.split()[-1])
+    return out
+
+
+def absolute_view(args: argparse.Namespace) -> list[dict]:
+    """score_mesh on the store's remeshes, compiled walk and numpy walk; prints a table and
+    writes ABSOLUTE (see the module docstring)."""
+    import functools
+
+    from geocage.scores import scoring, winding
+
+    store = Path(args.store)
+    table1 = store_remeshes(ROOT / "params.yaml", store, args.samples)
+    hold_out = store_remeshes(ROOT / "params" / "extra.yaml", store, args.samples,
+                              skip=tuple({obj for obj, *_ in table1}), scales=HOLD_OUT_SCALES)
+    walks = {"compiled": winding.winding_paths,
+             "numpy (before)": functools.partial(winding.winding_paths, compiled=False)}
+    times: dict = {}
+    for mesh_set, meshes in (("Table I", table1), ("hold-out", hold_out)):
+        for obj, sample, scales, vertices, faces in meshes:
+            for scale in scales:
+                for walk, function in walks.items():
+                    scoring.winding_paths = function
+                    calls = _time_calls(lambda: scoring.score_mesh(vertices, faces, np.pi / scale), args.calls)
+                    times.setdefault((mesh_set, scale, walk), []).append((obj, sample, len(vertices), calls))
+    scoring.winding_paths = winding.winding_paths
+    first = first_call_seconds()
+    rows = []
+    print(f"score_mesh on the store's remeshes, {args.calls} timed calls per mesh after a warm-up "
+          f"(target: median <= {TARGET_MEDIAN_MS:g} ms, worst <= {TARGET_WORST_MS:g} ms; "
+          f"before: median {BEFORE_MS['median']:g} ms, worst {BEFORE_MS['worst']:g} ms)")
+    for (mesh_set, scale, walk), per_mesh in sorted(times.items(), key=lambda item: (item[0][0] != "Table I",
+                                                                                     item[0][1], item[0][2])):
+        medians = [np.median(calls) for *_, calls in per_mesh]
+        worst = max(max(calls) for *_, calls in per_mesh)
+        slowest = max(per_mesh, key=lambda entry: max(entry[3]))
+        row = {"set": mesh_set, "scale": scale, "walk": walk, "meshes": len(per_mesh),
+               "vertices_median": int(np.median([n for _, _, n, _ in per_mesh])), "calls": args.calls,
+               "median_ms": round(1e3 * float(np.median(medians)), 2), "worst_ms": round(1e3 * worst, 2),
+               "slowest_mesh": f"{slowest[0]} sample {slowest[1]}",
+               "meets_target": bool(1e3 * np.median(medians) <= TARGET_MEDIAN_MS and 1e3 * worst <= TARGET_WORST_MS),
+               "before_median_ms": BEFORE_MS["median"], "before_worst_ms": BEFORE_MS["worst"],
+               "first_call_compile_s": round(first["compile"], 2), "first_call_cached_s": round(first["cached"], 3),
+               "load_average": load_average(), "machine": machine()}
+        rows.append(row)
+        print(f"  {mesh_set:<9} s={scale}  {walk:<15} {row['meshes']:>3} meshes  median {row['median_ms']:7.1f} ms"
+              f"  worst {row['worst_ms']:7.1f} ms ({row['slowest_mesh']})")
+    print(f"  first call in a fresh process: {first['compile']:.1f} s compiling the kernels, "
+          f"{first['cached']:.2f} s with numba's cache filled")
+    ABSOLUTE.parent.mkdir(parents=True, exist_ok=True)
+    with open(ABSOLUTE, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+    print(f"wrote {ABSOLUTE.relative_to(ROOT)}")
+    return rows
+
+
 def main(argv=None) -> int:
     args = _arguments(argv)
     print(f"machine: {machine()}")
     print(f"load average at start: {load_average()}")
+    if args.absolute:
+        absolute_view(args)
+        if args.only_absolute:
+            return 0
     baseline = baseline_score_mesh(args.baseline) if args.baseline else None
     meshes = {"bunny-small": remeshed_bunny(args.small)}
     if args.large:

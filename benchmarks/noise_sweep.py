@@ -8,7 +8,8 @@ store (what two variants share is computed once; ``sigma_1`` is the default run'
 comes from its cache), publishing to ``REPORTS/<variant>/``. A variant whose reconstructions
 fail for some samples (a scan that Poisson cannot close) still runs the rest; the reasons are
 kept from the run's log. Then ``REPORTS/meshes.csv``, ``scores.csv`` and ``grasps.csv``
-(geocage/workflow/noise_sweep.py: what each variant made, read from the store) and ``sweep.json``
+(geocage/workflow/noise_sweep.py: the mesh stages' artefacts from the store, the rest from each
+variant's published results.csv) and ``sweep.json``
 (variants, commit, machine, wall time per variant), and the report ``REPORTS/noise.md`` with its
 plots (``python -m geocage.reporting.noise_report REPORTS`` regenerates them from those files).
 ``--no-run`` reads the store only; ``--only`` runs and reports just the named variants.
@@ -81,7 +82,7 @@ def main() -> None:
         sweep.update(commit=git_commit(), machine=describe(), jobs=args.jobs,
                      last_run_wall_s=round(time.perf_counter() - total, 1), last_run=names)
     reasons = {name: sweep["variants"].get(name, {}).get("failed", {}) for name in names}
-    tables = noise.collect(params_path, Store(Path(args.store)), names, reasons)
+    tables = noise.collect(params_path, Store(Path(args.store)), reports, names, reasons)
     reports.mkdir(parents=True, exist_ok=True)
     for table, frame in tables.items():
         frame.to_csv(reports / f"{table}.csv", index=False, lineterminator="\n")

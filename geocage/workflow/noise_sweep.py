@@ -1,16 +1,20 @@
 """The noise sweep's data: what each variant of ``params/noise_sweep.yaml`` made, read from the store.
 
 A variant is the params file run with its ``variants.<name>`` overrides (benchmarks/noise_sweep.py
-runs them). For each variant this module reads, from the store and the task graph alone:
+runs them, publishing each to ``REPORTS/<name>/``). For each variant this module reads the mesh
+stages' artefacts from the store (found through the task graph) and the rest from the variant's
+published ``results.csv``, so that the tables stay readable after a change of the code that
+moves the keys of the scores and grasp tasks but not of the mesh stages:
 
-* ``meshes``: per object and sample, whether the reconstruction succeeded (a task the run could
-  not compute is ``failed``; its reason comes from the run's log when the caller has it), the
-  genus of the Poisson surface and of the remesh, and for a scan the points per view;
-* ``scores``: per object, sample and scale, S of the best S^2 ball and W of the best S^1 ball (in
-  units of pi), and for a scan how far each chosen centre lies from the nearest scan point, in
-  millimetres at the scan's physical size (the report counts those farther than its
-  ``UNSEEN_MM`` as on surface that Poisson invented: under the table, behind the object);
-* ``grasps``: per grasp, the verdict (replicate 1: Table I's) and the certificate's.
+* ``meshes`` (store): per object and sample, whether the reconstruction succeeded (a task the
+  run could not compute is ``failed``; its reason comes from the run's log when the caller has
+  it), the genus of the Poisson surface and of the remesh, and for a scan the points it holds;
+* ``scores`` (results.csv, with the store's scan points): per object, sample and scale, S of the
+  best S^2 ball and W of the best S^1 ball (in units of pi), and for a scan how far each chosen
+  centre lies from the nearest scan point, in millimetres at the scan's physical size (the
+  report counts those farther than its ``UNSEEN_MM`` as on surface that Poisson invented: under
+  the table, behind the object);
+* ``grasps`` (results.csv): per grasp, the verdict (replicate 1: Table I's) and the certificate's.
 
 The tables are written as CSV under ``reports/noise/`` and the report (geocage/reporting/
 noise_report.py) is rendered from them alone. (This module reads the task graph, so it lives
@@ -19,7 +23,6 @@ in geocage.workflow; the report below it knows only the tables.)
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -94,56 +97,55 @@ def unseen_distances(store: Store, scan_task, remesh_task, vertices_of_interest)
     return [float(d * metres_per_unit * 1000.0) for d in distance]
 
 
-def score_rows(name: str, tasks, store: Store) -> list[dict]:
-    """One row per scores task the variant computed (see the module docstring)."""
+def published_results(reports: Path, name: str) -> pd.DataFrame:
+    """The variant's ``REPORTS/<name>/results.csv`` (rank-1 rows), or an empty table if it has none."""
+    path = reports / name / "results.csv"
+    if not path.is_file():
+        return pd.DataFrame(columns=["object", "sample", "scale", "hand", "cage", "rank"])
+    table = pd.read_csv(path, keep_default_na=False, na_values=[""])
+    return table[table["rank"].isna() | (table["rank"] == 1)]
+
+
+def score_rows(name: str, tasks, store: Store, results: pd.DataFrame) -> list[dict]:
+    """One row per object, sample and scale of the variant's results (see the module docstring)."""
     rows = []
-    for task in tasks:
-        if task.stage != "scores" or "ranking" in task.context.get("tags", {}) and task.context["tags"]["rank"] != 1:
-            continue
-        summary = _summary(store, task)
-        if summary is None:
-            continue
-        row = {"variant": name, **{k: task.label[k] for k in ("object", "sample", "scale")},
-               "sphere_score_pi": summary["best_sphere_score_pi"], "winding_pi": summary["best_winding_pi"],
+    remeshes = {(t.label["object"], t.label["sample"]): t for t in tasks if t.stage == "remesh"}
+    for (obj, sample, scale), group in results.groupby(["object", "sample", "scale"], sort=False):
+        first = group.iloc[0]
+        row = {"variant": name, "object": obj, "sample": int(sample), "scale": float(scale),
+               "sphere_score_pi": float(first["sphere_score_pi"]), "winding_pi": float(first["winding_pi"]),
                "sphere_unseen_mm": np.nan, "circle_unseen_mm": np.nan}
-        remesh = task.inputs["mesh"]
+        remesh = remeshes[(obj, int(sample))]
         points = remesh.inputs["mesh"].inputs["points"]
         if points.stage == "scan":
             row["sphere_unseen_mm"], row["circle_unseen_mm"] = unseen_distances(
-                store, points, remesh, [summary["best_sphere_vertex"], summary["best_circle_vertex"]])
+                store, points, remesh, [int(first["sphere_vertex"]), int(first["circle_vertex"])])
         rows.append(row)
     return rows
 
 
-def grasp_rows(name: str, tasks, store: Store) -> list[dict]:
-    """One row per grasp the variant verified (replicate 1) with its certificate, if computed."""
-    certified = {}
-    for task in tasks:
-        if task.stage == "certify":
-            summary = _summary(store, task)
-            if summary is not None:
-                certified[task.inputs["grasp"].key] = summary.get("outcome") == "no_escape_found"
-    rows = []
-    for task in tasks:
-        if task.stage != "verify" or task.label.get("replicate", 1) != 1 or store.check(task.stage, task.key):
-            continue
-        result = json.loads((store.path(task.stage, task.key) / "result.json").read_text())
-        rows.append({"variant": name, **{k: task.label[k] for k in ("object", "sample", "scale", "hand", "cage")},
-                     "passed": bool(result["passed"]), "cage_certified": certified.get(task.inputs["grasp"].key)})
-    return rows
+def grasp_rows(name: str, results: pd.DataFrame) -> list[dict]:
+    """One row per grasp of the variant's results with its certificate, if computed."""
+    grasps = results[results["hand"].notna() & (results["hand"] != "")]
+    certificate = grasps["certificate"] if "certificate" in grasps else pd.Series(np.nan, index=grasps.index)
+    return [{"variant": name, "object": r.object, "sample": int(r.sample), "scale": float(r.scale), "hand": r.hand,
+             "cage": r.cage, "passed": bool(r.passed), "cage_certified": None if pd.isna(c) else c == "no_escape_found"}
+            for r, c in zip(grasps.itertuples(), certificate)]
 
 
-def collect(params_path: Path, store: Store, names: list[str] | None = None,
+def collect(params_path: Path, store: Store, reports: Path, names: list[str] | None = None,
             reasons: dict[str, dict[str, str]] | None = None) -> dict[str, pd.DataFrame]:
-    """The three tables over the variants ``names`` (all of the file's by default); ``reasons``:
-    variant -> task name -> why it failed (from the run's log)."""
+    """The three tables over the variants ``names`` (all of the file's by default), each
+    variant's run published to ``reports/<name>/``; ``reasons``: variant -> task name -> why it
+    failed (from the run's log)."""
     params, _ = load_params(params_path)
     meshes, scores, grasps = [], [], []
     for name in names or list(params.variants):
         varied, tasks = variant_tasks(params_path, name)
+        results = published_results(reports, name)
         meshes += mesh_rows(name, varied, tasks, store, (reasons or {}).get(name, {}))
-        scores += score_rows(name, tasks, store)
-        grasps += grasp_rows(name, tasks, store)
+        scores += score_rows(name, tasks, store, results)
+        grasps += grasp_rows(name, results)
     return {"meshes": pd.DataFrame(meshes, columns=MESH_COLUMNS), "scores": pd.DataFrame(scores, columns=SCORE_COLUMNS),
             "grasps": pd.DataFrame(grasps, columns=GRASP_COLUMNS)}
 
