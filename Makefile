@@ -30,6 +30,8 @@ run: venv
 test: venv
 	@# the tests compile Table I with pdflatex (booktabs, siunitx) and render it with pdftoppm
 	$(PYTHON) geocage/sysdeps.py tex --install
+	@# and take screenshots of Rerun's own viewer on a virtual screen (xvfb, xauth, mesa-vulkan-drivers)
+	$(PYTHON) geocage/viewer_sysdeps.py --install
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 bench: venv

@@ -390,7 +390,8 @@ def _publish(args, argv, params, graph, tasks, store: Store, report, started) ->
     everything = [t for t in graph if t.label.get("object", t.stage) in objects]
     merged = [] if args.no_recordings else merge_object_recordings(
         everything, store, target / "recordings", params.experiment.name, log=lambda m: print(m, file=sys.stderr),
-        jobs=args.jobs or os.cpu_count() or 1, reuse=earlier_recordings(Path(args.reports)))
+        jobs=args.jobs or os.cpu_count() or 1, reuse=earlier_recordings(Path(args.reports)),
+        ups={name: spec.up for name, spec in params.objects.items()})
     for path in merged:
         print(f"recording: {relative(path)}")
     published = publish_reports(tasks, store, target)
@@ -444,7 +445,37 @@ def _report_failures(report, debug: bool) -> int:
     return 1
 
 
-SUBCOMMANDS = {"show": show, "gc": gc, "status": status}
+def view_result(argv: list[str]) -> int:
+    """``pipeline.py view OBJECT [--where hand=...,scale=...,sample=...]``: open Rerun's viewer on
+    the object's merged recording, its layout on the first grasp the selection names (or print
+    the command that does, where there is no display or with --print)."""
+    from geocage.reporting.blueprint import TABS
+    from geocage.workflow import view
+
+    parser = argparse.ArgumentParser(prog="pipeline.py view", description=view_result.__doc__)
+    _add_experiment_args(parser)
+    parser.add_argument("object", help="an object of the experiment")
+    parser.add_argument("--where", metavar="LABEL=VALUE[,...]", help="which grasp: hand, cage, scale, sample, ...")
+    parser.add_argument("--reports", default=str(PROJECT_ROOT / "reports"), help="where the run published")
+    parser.add_argument("--tab", choices=TABS, default="grasp", help="the tab it opens on")
+    parser.add_argument("--print", dest="print_only", action="store_true", help="print the command, open nothing")
+    args = parser.parse_args(argv)
+    try:
+        params, base = load_params(args.params, args.overrides)
+        rrd, layout, grasp = view.grasp_layout(params, base, Path(args.reports), args.object, args.where, args.tab,
+                                               store=Path(args.store))
+    except (ParamsError, view.ViewError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    launch = view.has_display() and not args.print_only
+    command = view.open_in_viewer(rrd, layout, launch=launch)
+    if grasp is not None:
+        print(f"grasp: {grasp.name}")
+    print(("opened: " if launch else "") + view.quoted(command))
+    return 0
+
+
+SUBCOMMANDS = {"show": show, "gc": gc, "status": status, "view": view_result}
 
 
 def main(argv: list[str] | None = None) -> int:

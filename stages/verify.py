@@ -30,10 +30,13 @@ def run(ctx) -> dict:
 
     grasp = json.loads((ctx.inputs["grasp"] / "grasp.json").read_text())
     parts = load_parts(ctx.inputs["parts"] / "parts.npz")
-    options = {k: v for k, v in ctx.params.items() if k not in ("seed", "scale", "finger_length", "finger_motors")}
+    options = {k: v for k, v in ctx.params.items()
+               if k not in ("seed", "scale", "finger_length", "finger_motors", "pose_every")}
     hand = hand_of(grasp, ctx.params)
+    pose_every = ctx.params.get("pose_every", 1)
+    every = max(RECORD_EVERY, pose_every)  # the hand's links and the plots: every this many states and the last
     result = verify_grasp(parts, hand, grasp["metres_per_unit"], ctx.params["seed"],
-                          record=True, **options)
+                          record=True, record_every=every, **options)
     timeline = result.pop("timeline")
     simulation_time = result.pop("wall_time", None)  # in meta.json only: result.json stays deterministic
     record = result_record(ctx.label, ctx.params["seed"], result)
@@ -43,12 +46,13 @@ def run(ctx) -> dict:
     base = ctx.entity
     mpu = grasp["metres_per_unit"]
     steps = np.arange(len(timeline["time"]))
-    index = [rr.TimeColumn("sim_step", sequence=steps)]
+    posed = np.unique(np.r_[steps[::pose_every], steps[-1]])  # verify.pose_every: every k-th step and the last
+    index = [rr.TimeColumn("sim_step", sequence=posed)]
     ctx.rec.send_columns(f"{base}/object", indexes=index, columns=rr.Transform3D.columns(
-        translation=timeline["object_position"], quaternion=timeline["object_quaternion"]))
+        translation=timeline["object_position"][posed], quaternion=timeline["object_quaternion"][posed]))
     if len(timeline["hand_position"]) == len(steps):
         ctx.rec.send_columns(f"{base}/hand", indexes=index, columns=rr.Transform3D.columns(
-            translation=timeline["hand_position"], quaternion=timeline["hand_quaternion"]))
+            translation=timeline["hand_position"][posed], quaternion=timeline["hand_quaternion"][posed]))
     else:  # no hand (a net that could not be placed): one fixed reference frame
         ctx.rec.log(f"{base}/hand", rr.Transform3D(translation=timeline["hand_position"][0],
                                                    quaternion=timeline["hand_quaternion"][0]), static=True)
@@ -68,7 +72,6 @@ def run(ctx) -> dict:
     changes = np.flatnonzero(np.r_[True, contact[1:] != contact[:-1]] | (steps == steps[-1]))
     ctx.rec.log(f"{base}/plots/contact", rr.SeriesLines(interpolation_mode="StepAfter"), static=True)
     viewer.send_scalars(ctx.rec, f"{base}/plots/contact", steps[changes], contact[changes])
-    every = RECORD_EVERY  # as the hand's links: every RECORD_EVERY-th state and the last
     sampled = np.unique(np.r_[steps[every::every], steps[-1]])
     viewer.send_scalars(ctx.rec, f"{base}/plots/distance", sampled, timeline["distance"][sampled])
     samples = timeline["hand_samples"]  # None for a net

@@ -210,7 +210,7 @@ def test_find_cycle_finds_one():
 
 
 # Bottom to top: a module may import from its own layer and those below, never from above.
-LAYERS = ("geocage", "geocage.digest", "geocage.sysdeps", "geocage.mesh", "geocage.scores", "geocage.hands",
+LAYERS = ("geocage", "geocage.digest", "geocage.sysdeps", "geocage.viewer_sysdeps", "geocage.mesh", "geocage.scores", "geocage.hands",
           "geocage.sim", "geocage.grasp", "geocage.reporting", "geocage.workflow", "stages")
 
 

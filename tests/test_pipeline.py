@@ -235,7 +235,7 @@ def test_a_merged_recording_of_the_same_tasks_is_reused_not_merged_again(tmp_pat
     layout included) instead of running rerun twice per object; other tasks merge anew."""
     import os
 
-    from geocage.reporting import recording, viewer
+    from geocage.reporting import blueprint, recording
     from geocage.workflow import publish
     from geocage.workflow.cache import Store, Task
 
@@ -253,7 +253,7 @@ def test_a_merged_recording_of_the_same_tasks_is_reused_not_merged_again(tmp_pat
         os.replace(tmp, output)
 
     monkeypatch.setattr(recording, "merge_recordings", fake_merge)
-    monkeypatch.setattr(viewer, "attach_blueprint", lambda rrd, *a: calls.append(("layout", rrd.name)))
+    monkeypatch.setattr(blueprint, "attach_blueprint", lambda rrd, *a: calls.append(("layout", rrd.name)))
     first, second, third = (tmp_path / name / "recordings" for name in ("complete", "partial1", "partial2"))
     assert publish.merge_object_recordings(tasks, store, first, "x") == [first / "cup.rrd"]
     assert calls == [("merge", 2), ("layout", "cup.rrd")]

@@ -62,7 +62,7 @@ def cup_run(tmp_path_factory):
                                                              "resolution": 1000}})
     store, reports = tmp / "derived", tmp / "reports"
     assert run_pipeline(params, store, reports=reports) == 0
-    return {"store": store, "reports": reports, "cup": reports / "recordings" / "cup.rrd"}
+    return {"store": store, "reports": reports, "cup": reports / "recordings" / "cup.rrd", "params": params}
 
 
 def test_every_hand_is_drawn_moving_with_its_plots(cup_run):
@@ -121,3 +121,86 @@ def test_each_mesh_is_logged_once_and_the_layout_is_there(cup_run):
     assert "/scores/k01/s1/legend" in entities
     [blueprint] = RrdReader(cup_run["cup"]).blueprints()
     assert blueprint.application_id == "geocage"
+
+
+# ----------------------------------------------------------------------------- the real viewer
+
+HAND_COLOURS = [(0.9, 0.75, 0.62), (0.8, 0.7, 0.6)]   # data/hands/anthropomorphic.yaml: fingers, palm
+OBJECT_COLOUR = (180, 180, 200)                       # recording.log_mesh's default
+
+
+def _chroma_pixels(image: np.ndarray, colour, tolerance: float = 0.012) -> int:
+    """Pixels of ``image`` (h, w, 3) uint8 lit from ``colour`` (rgb): the same chromaticity
+    (shading scales a colour, it does not change its r:g:b) and not dark."""
+    rgb = image[..., :3].astype(np.float64)
+    total = rgb.sum(axis=2)
+    colour = np.asarray(colour, dtype=np.float64)
+    near = np.abs(rgb / np.maximum(total, 1)[..., None] - colour / colour.sum()).max(axis=2) < tolerance
+    return int((near & (total > 150)).sum())
+
+
+def _task_entities(params) -> list[str]:
+    from geocage.reporting.centres import task_entity
+    from geocage.workflow.graph import build_graph
+    from geocage.workflow.params import load_params
+
+    loaded, base = load_params(params)
+    return [task_entity(t.stage, t.label) for t in build_graph(loaded, base) if t.label.get("object") == "cup"]
+
+
+def _placement_picture(rrd, params, store, png):
+    from PIL import Image
+
+    from geocage.reporting import blueprint, recording
+    from geocage.workflow.view import grasp_record
+
+    grasp = "verify/k01/s1/anthropomorphic/S2"
+    layout = blueprint.object_blueprint(_task_entities(params), grasp=grasp, tab="placement", play="end", panels=False,
+                                        grasp_record=grasp_record(params, store, grasp))
+    image = np.asarray(Image.open(blueprint.screenshot(rrd, png, layout, recording.APPLICATION_ID, size=(800, 600))))
+    height = image.shape[0]
+    return image[int(0.1 * height):int(0.97 * height)]  # the placement view: below the tab bar, above the time bar
+
+
+def test_the_real_viewer_shows_the_placed_hand_on_the_object(cup_run, tmp_path):
+    """Rerun's own viewer under Xvfb: the placement tab of a merged recording shows the object
+    and the hand in their colours, and without the hand's entities no hand."""
+    import subprocess
+
+    from geocage.reporting.recording import rerun_cli
+
+    view = _placement_picture(cup_run["cup"], cup_run["params"], cup_run["store"], tmp_path / "placement.png")
+    assert view.std() > 10  # not blank
+    hand = sum(_chroma_pixels(view, [255 * c for c in colour], 0.02) for colour in HAND_COLOURS)
+    cup = _chroma_pixels(view, OBJECT_COLOUR)
+    print(f"hand pixels {hand}, cup pixels {cup}")
+    assert hand > 300 and cup > 3000, (hand, cup)
+    prefix = "/synthesize/k01/s1/anthropomorphic/S2/hand/"
+    dropped = [e for e in recording_entities(cup_run["cup"]) if e.startswith(prefix)]
+    assert dropped
+    filtered = tmp_path / "no_hand.rrd"
+    subprocess.run([rerun_cli(), "rrd", "filter", "-o", str(filtered), str(cup_run["cup"]),
+                    *[arg for e in dropped for arg in ("--drop-entity", e)]], check=True, capture_output=True)
+    view = _placement_picture(filtered, cup_run["params"], cup_run["store"], tmp_path / "no_hand.png")
+    no_hand = sum(_chroma_pixels(view, [255 * c for c in colour], 0.02) for colour in HAND_COLOURS)
+    assert no_hand < 0.05 * hand and _chroma_pixels(view, OBJECT_COLOUR) > 3000, (no_hand, hand)
+
+
+def test_view_prints_the_command_and_names_what_exists(cup_run, capsys, monkeypatch):
+    import pipeline
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    common = ["--params", str(cup_run["params"]), "--store", str(cup_run["store"]), "--reports", str(cup_run["reports"])]
+    assert pipeline.main(["view", "cup", *common, "--where", "hand=two_finger"]) == 0
+    out = capsys.readouterr().out
+    assert "grasp: verify[cup, 1, 1, two_finger, S1]" in out
+    command = out.strip().splitlines()[-1].split()
+    assert command[0].endswith("rerun") and command[1] == str(cup_run["cup"]) and command[2].endswith("cup.rbl")
+    assert pipeline.main(["view", "bowl", *common]) == 2
+    assert "object 'bowl' is not in this experiment (objects: cup)" in capsys.readouterr().err
+    assert pipeline.main(["view", "cup", *common, "--where", "hand=tree"]) == 2
+    assert "no task has hand tree (there are: anthropomorphic, hexapus, net, schunk_sdh, two_finger)" in \
+        capsys.readouterr().err
+    assert pipeline.main(["view", "cup", *common, "--where", "hnd=net"]) == 2
+    assert "unknown label 'hnd'" in capsys.readouterr().err

@@ -10,11 +10,9 @@ under them, and the layout a merged recording opens with.
 * :func:`send_scalars` puts joint angles, the hand-object distance and the contact flag
   on the same timeline (``<base>/plots/...``), so a time-series view shows them under
   the 3D view.
-* :func:`object_blueprint` is the layout of ``reports/recordings/<object>.rrd``: a tab
-  with the mesh stages of one sample side by side, each in its own space, a tab with
-  where synthesize placed that grasp's hand on the original (object units), and a tab
-  with one grasp (3D, Z up, metres) over its distance, contact and joint-angle plots;
-  :func:`attach_blueprint` adds it to a merged recording.
+
+The layout a merged recording opens with is geocage/reporting/blueprint.py's (attached at
+publish time, in no stage's code).
 """
 
 from __future__ import annotations
@@ -152,62 +150,3 @@ def send_scalars(rec: rr.RecordingStream, entity: str, steps: np.ndarray, values
         rec.log(entity, rr.SeriesLines(names=names), static=True)
     rec.send_columns(entity, indexes=[rr.TimeColumn(timeline, sequence=np.asarray(steps, dtype=np.int64))],
                      columns=rr.Scalars.columns(scalars=values.reshape(-1)).partition([columns] * len(values)))
-
-
-def object_blueprint(entities: list[str], *, sample: int = 1, grasp: str | None = None):
-    """The layout of one object's merged recording.
-
-    entities : the task entity paths in it (``noise/k01``, ``verify/k01/s4/schunk_sdh/S2``, ...).
-    sample : whose mesh stages the first tab shows. grasp : the verify entity of the
-    second tab (default: the first articulated-hand grasp, else the first grasp)."""
-    import rerun.blueprint as rrb
-
-    k = f"k{sample:02d}"
-    stages = [("load", "original"), ("noise", f"noise/{k}"), ("reconstruct", f"reconstruct/{k}"),
-              ("remesh", f"remesh/{k}")]
-    scores = sorted(e for e in entities if e.startswith(f"scores/{k}/"))
-    if scores:
-        stages.append(("scores", scores[0]))
-    mesh_views = [rrb.Spatial3DView(origin=f"/{entity}" if entity != "original" else "/load", name=name)
-                  for name, entity in stages if entity == "original" or entity in entities]
-    tabs = [rrb.Horizontal(*mesh_views, name=f"mesh stages, sample {sample}")] if mesh_views else []
-    verifies = sorted(e for e in entities if e.startswith("verify/"))
-    if grasp is None and verifies:
-        articulated = [e for e in verifies if "/net/" not in e]
-        grasp = (articulated or verifies)[0]
-    if grasp is not None:
-        placement = "synthesize/" + grasp.split("/", 1)[1]
-        if placement in entities:  # where synthesize put the hand, on the original (both in object units)
-            tabs.append(rrb.Spatial3DView(origin="/", contents=["/load/original/**", f"/{placement}/**"],
-                                          name=f"placement {placement} (object units)"))
-        tabs.append(rrb.Vertical(
-            rrb.Spatial3DView(origin=f"/{grasp}", name=f"{grasp} (metres, Z up)"),
-            rrb.Horizontal(rrb.TimeSeriesView(origin=f"/{grasp}/plots/distance", name="hand-object distance, m"),
-                           rrb.TimeSeriesView(origin=f"/{grasp}/plots/contact", name="contact (1 = touching)"),
-                           rrb.TimeSeriesView(origin=f"/{grasp}/plots/joints", name="joint angles, rad")),
-            row_shares=[3, 1], name=f"grasp {grasp}"))
-    return rrb.Blueprint(rrb.Tabs(*tabs), collapse_panels=False)
-
-
-def attach_blueprint(rrd, blueprint, application_id: str) -> None:
-    """Add ``blueprint`` (activated, the default) to the merged recording ``rrd`` in place.
-
-    A separate pass of ``rerun rrd route`` without a recording id, because the pass that
-    merges the task recordings under one id drops blueprint activations."""
-    import os
-    import subprocess
-    import tempfile
-    from pathlib import Path
-
-    from geocage.reporting.recording import MERGE_TIMEOUT_S, rerun_cli
-
-    rrd = Path(rrd)
-    with tempfile.TemporaryDirectory(dir=rrd.parent) as tmp:
-        layout = Path(tmp) / "layout.rbl"
-        blueprint.save(application_id, str(layout))
-        out = Path(tmp) / rrd.name
-        done = subprocess.run([rerun_cli(), "rrd", "route", "-o", str(out), str(rrd), str(layout)],
-                              capture_output=True, text=True, timeout=MERGE_TIMEOUT_S)
-        if done.returncode != 0:
-            raise RuntimeError(f"adding the blueprint to {rrd} failed: {done.stderr.strip()[-400:]}")
-        os.replace(out, rrd)

@@ -452,14 +452,25 @@ def winding_paths(vertices, faces, twins, slots, balls, neighbours, centres, axe
     seed = seeding(balls, faces, neighbours, vertices, planes)
     edges = _seed_edges(seed, faces, planes)
     walk, closed = walking(seed, edges, faces, twins, slots, balls, planes)
-    crossings = _path_order(walk, edges, closed, n)
-    along = _plane_coordinates(crossings, planes, centres, axes)
-    theta, path, cross_u, cross_w, plane_x, plane_y = _in_path_order(crossings, closed, along)
-    endpoints, swept, perimeter = _winding_angles(theta, plane_x, plane_y, crossings, edges.p, closed)
-    paper = _vertex_endpoint_winding(vertices, centres, axes, crossings.ptr, path)
+    if compiled:
+        e1, e2 = plane_frames(axes)
+        ptr, length, path, cross_u, cross_w, plane_x, plane_y = winding_kernels.path_kernel(
+            walk.who, walk.forward, walk.u, walk.w, walk.d_u, walk.d_w, walk.step, edges.p, edges.u, edges.w,
+            edges.d_u, edges.d_w, closed, planes.x, planes.y, planes.z, np.ascontiguousarray(centres), e1, e2)
+        theta = np.arctan2(plane_y, plane_x)
+        has_seed = np.zeros(n, dtype=bool)
+        has_seed[edges.p] = True
+        endpoints, swept, perimeter = winding_kernels.angles_kernel(theta, plane_x, plane_y, ptr, closed, has_seed)
+    else:
+        crossings = _path_order(walk, edges, closed, n)
+        along = _plane_coordinates(crossings, planes, centres, axes)
+        theta, path, cross_u, cross_w, plane_x, plane_y = _in_path_order(crossings, closed, along)
+        endpoints, swept, perimeter = _winding_angles(theta, plane_x, plane_y, crossings.ptr, crossings.length,
+                                                      edges.p, closed)
+        ptr = crossings.ptr
+    paper = _vertex_endpoint_winding(vertices, centres, axes, ptr, path)
     return WindingPaths(endpoints=endpoints, swept=swept, paper=paper, closed=closed, perimeter=perimeter,
-                        ptr=crossings.ptr, vertex=path, edge_u=cross_u, edge_w=cross_w, plane_x=plane_x,
-                        plane_y=plane_y)
+                        ptr=ptr, vertex=path, edge_u=cross_u, edge_w=cross_w, plane_x=plane_x, plane_y=plane_y)
 
 
 def _seed_edges(seed: np.ndarray, faces: np.ndarray, planes: _Planes) -> _SeedEdges:
@@ -621,16 +632,17 @@ def _in_path_order(crossings: _Crossings, closed: np.ndarray, along: list[np.nda
     return theta, path, cross_u, cross_w, plane_x, plane_y
 
 
-def _winding_angles(theta, plane_x, plane_y, crossings: _Crossings, p: np.ndarray,
+def _winding_angles(theta, plane_x, plane_y, ptr: np.ndarray, length: np.ndarray, p: np.ndarray,
                     closed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The ``endpoints`` and ``swept`` winding angles and the perimeter of every path.
 
-    theta, plane_x, plane_y : (t,) float64 in path order ; p : (s,) int64, the centres
-    with a seed ; closed : (n,) bool. Returns three (n,) float64 arrays.
+    theta, plane_x, plane_y : (t,) float64 in path order ; ptr (n + 1,), length (n,) int64:
+    each path's rows ; p : (s,) int64, the centres with a seed ; closed : (n,) bool.
+    Returns three (n,) float64 arrays.
     """
-    n, ptr = len(closed), crossings.ptr
+    n = len(closed)
     # swept: the turns between consecutive crossing points of each path
-    owner = np.repeat(np.arange(n), crossings.length)
+    owner = np.repeat(np.arange(n), length)
     link = np.nonzero(owner[1:] == owner[:-1])[0]
     sweep = np.bincount(owner[link], weights=_wrap(theta[link + 1] - theta[link]), minlength=n)
     swept = np.minimum(np.abs(sweep), TWO_PI)

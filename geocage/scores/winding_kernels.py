@@ -184,3 +184,104 @@ def _walk_centres(ints, heights, closed, store, seed, p, k, u, w, d_u, d_w, face
             step += 1
         closed[c] = loop
     return count
+
+
+@numba.njit(cache=True, nogil=True)
+def path_kernel(w_who, w_forward, w_u, w_w, w_du, w_dw, w_step, s_p, s_u, s_w, s_du, s_dw, closed,
+                x, y, z, centres, e1, e2):  # pragma: no cover - compiled
+    """The crossings of every path in path order (``winding._path_order``, ``_plane_coordinates``,
+    ``_nearer_ends`` and ``_in_path_order`` of the numpy reference, the same operations).
+
+    w_* : (r,) the walk's rows (who, forward, u, w, d_u, d_w, step) ; s_p : (s,) the centres with
+    a seed ; s_u, s_w, s_du, s_dw : (2 s,) their exit edges, then their entry edges ; closed :
+    (n,) bool ; x, y, z : (n,) float64 ; centres, e1, e2 : (n, 3) float64 (Z and the plane
+    frames). Returns ptr (n + 1,) and length (n,) int64, and in path order (t,) the path vertex,
+    the crossed edge's ends u and w (int64) and the crossing point's plane coordinates x and y
+    (float64); a closed loop's last row a copy of its first.
+    """
+    n, r, s = len(closed), len(w_who), len(s_p)
+    n_back = np.zeros(n, dtype=np.int64)
+    length = np.zeros(n, dtype=np.int64)
+    for i in range(r):
+        length[w_who[i]] += 1
+        if w_forward[i] == 0:
+            n_back[w_who[i]] += 1
+    for i in range(s):
+        length[s_p[i]] += 2
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    for c in range(n):
+        ptr[c + 1] = ptr[c] + length[c]
+    total = ptr[n]
+    path = np.empty(total, dtype=np.int64)
+    cross_u = np.empty(total, dtype=np.int64)
+    cross_w = np.empty(total, dtype=np.int64)
+    plane_x = np.empty(total)
+    plane_y = np.empty(total)
+    for i in range(r + 2 * s):
+        if i < r:
+            c, u, w, d_u, d_w = w_who[i], w_u[i], w_w[i], w_du[i], w_dw[i]
+            place = n_back[c] + 2 + w_step[i] if w_forward[i] == 1 else n_back[c] - 1 - w_step[i]
+        else:
+            j = i - r
+            c, u, w, d_u, d_w = s_p[j % s], s_u[j], s_w[j], s_du[j], s_dw[j]
+            place = n_back[c] + (0 if j < s else 1)
+        size = length[c]
+        if closed[c] and place < size - 1:  # a loop starts at its seed's exit edge
+            place = (place - n_back[c]) % (size - 1)
+        place += ptr[c]
+        gap = d_u - d_w
+        t = d_u / gap if gap != 0 else 0.5
+        t = min(max(t, 0.0), 1.0)
+        along_x, along_y = 0.0, 0.0
+        for axis in range(3):
+            coordinate = x if axis == 0 else (y if axis == 1 else z)
+            q = coordinate[u] + t * (coordinate[w] - coordinate[u]) - centres[c, axis]
+            along_x += q * e1[c, axis]
+            along_y += q * e2[c, axis]
+        a_u, a_w = abs(d_u), abs(d_w)
+        path[place] = w if (a_w < a_u or (a_w == a_u and w < u)) else u
+        cross_u[place], cross_w[place] = u, w
+        plane_x[place], plane_y[place] = along_x, along_y
+    for c in range(n):
+        if closed[c]:
+            first, last = ptr[c], ptr[c + 1] - 1
+            path[last], cross_u[last], cross_w[last] = path[first], cross_u[first], cross_w[first]
+            plane_x[last], plane_y[last] = plane_x[first], plane_y[first]
+    return ptr, length, path, cross_u, cross_w, plane_x, plane_y
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _wrap(angle):  # pragma: no cover - compiled
+    """winding._wrap: a difference of polar angles brought to [-pi, pi)."""
+    two_pi = 2.0 * np.pi
+    if angle >= np.pi:
+        return angle - two_pi
+    if angle < -np.pi:
+        return angle + two_pi
+    return angle
+
+
+@numba.njit(cache=True, nogil=True)
+def angles_kernel(theta, plane_x, plane_y, ptr, closed, has_seed):  # pragma: no cover - compiled
+    """``winding._winding_angles`` of the numpy reference, the same operations in the same order:
+    the endpoint and swept winding angles and the perimeter of every path, three (n,) float64.
+
+    theta, plane_x, plane_y : (t,) float64 in path order ; ptr : (n + 1,) int64 ; closed,
+    has_seed : (n,) bool."""
+    n = len(closed)
+    two_pi = 2.0 * np.pi
+    endpoints = np.full(n, np.pi)
+    swept = np.empty(n)
+    perimeter = np.empty(n)
+    for c in range(n):
+        sweep, around = 0.0, 0.0
+        for i in range(ptr[c], ptr[c + 1] - 1):
+            sweep += _wrap(theta[i + 1] - theta[i])
+            around += np.hypot(plane_x[i + 1] - plane_x[i], plane_y[i + 1] - plane_y[i])
+        swept[c] = min(abs(sweep), two_pi)
+        perimeter[c] = around
+        if closed[c]:
+            endpoints[c] = two_pi
+        elif has_seed[c]:
+            endpoints[c] = two_pi - abs(_wrap(theta[ptr[c + 1] - 1] - theta[ptr[c]]))
+    return endpoints, swept, perimeter

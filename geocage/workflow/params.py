@@ -308,6 +308,9 @@ class VerifyParams(_Section):
     stop: Literal["decided", "end"] = Field(
         "decided", description="decided: stop simulating at the step the verdict is certain (the object touched the "
         "floor, or is below the hand's reach for good; the same passed as end); end: every step, as the paper")
+    pose_every: int = Field(1, ge=1, le=1000, description="recording: the object's and the hand's poses every this "
+                            "many simulation steps (and the last), the links and plots every max(10, this); 1 keeps "
+                            "every step, 4 or 10 make smaller files (the verdict is the same)")
     replicates: int = Field(1, ge=1, le=100, description="shake every grasp this many times, each with its own "
                             "random rotations (replicate 1 is Table I's verdict; more: results.csv counts the passes, "
                             "replicates.csv and replicates.md the agreement). Not in verify's key: the graph's")

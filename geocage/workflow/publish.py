@@ -12,9 +12,10 @@ import uuid
 from pathlib import Path
 
 from geocage.digest import canonical_json
-from geocage.reporting import recording, viewer
+from geocage.reporting import blueprint, recording
 from geocage.reporting.centres import task_entity
 from geocage.workflow.cache import PROJECT_ROOT, Store, Task
+from geocage.workflow.view import grasp_record
 
 REPORT_FILES = ("results.csv", "timings.csv", "table1.csv", "table1.tex", "table1.txt", "table1.png",
                 "table1_vs_paper.md", "success_by_scale.png", "paper_comparison.png", "certificate.md",
@@ -66,12 +67,14 @@ def _reuse_merged(target: Path, listing: str, folders) -> Path | None:
 
 
 def merge_object_recordings(tasks: list[Task], store: Store, out_dir: Path, experiment: str,
-                            log=lambda message: None, jobs: int = 1, reuse=()) -> list[Path]:
+                            log=lambda message: None, jobs: int = 1, reuse=(), ups: dict | None = None) -> list[Path]:
     """One ``<object>.rrd`` under ``out_dir`` holding every present task recording of that object,
     and ``aggregate.rrd`` with the run's tables and plots; ``jobs`` merges at a time (each
     is a ``rerun rrd route`` process). A merged file that ``out_dir`` already has from the
     same task recordings is kept, and one in a folder of ``reuse`` (earlier runs' recording
-    folders) is linked instead of merging again."""
+    folders) is linked instead of merging again. ``ups``: object -> its up axis (``+y``, ...),
+    which the layout's 3-D views keep up (default ``+z``)."""
+    ups = ups or {}
     by_object: dict[str, list[Path]] = {}
     entities: dict[str, list[str]] = {}  # the task entities of each object (aggregate: none, no layout)
     seen: set[str] = set()
@@ -92,7 +95,7 @@ def merge_object_recordings(tasks: list[Task], store: Store, out_dir: Path, expe
         target = out_dir / f"{obj}.rrd"
         # the merged file is remade only when the set of task recordings changed
         sources = target.with_name(f".{obj}.rrd.sources")
-        listing = canonical_json([experiment, "recording id", obj, "layout 1"]
+        listing = canonical_json([experiment, "recording id", obj, "layout 2"]
                                  + [str(p.parent.relative_to(store.root)) for p in paths])
         if target.is_file() and sources.is_file() and sources.read_text() == listing:
             return target
@@ -109,7 +112,9 @@ def merge_object_recordings(tasks: list[Task], store: Store, out_dir: Path, expe
                 return None
         if obj in entities and not reused:
             try:
-                viewer.attach_blueprint(target, viewer.object_blueprint(entities[obj]), recording.APPLICATION_ID)
+                record = grasp_record(tasks, store, blueprint.default_grasp(entities[obj]) or "")
+                layout = blueprint.object_blueprint(entities[obj], up=ups.get(obj, "+z"), grasp_record=record)
+                blueprint.attach_blueprint(target, layout, recording.APPLICATION_ID)
             except (RuntimeError, OSError, subprocess.SubprocessError) as exc:
                 log(f"warning: {target.name} has no layout: {exc}")
         tmp = sources.with_name(f"{sources.name}.{os.getpid()}.{threading.get_ident()}.tmp")
