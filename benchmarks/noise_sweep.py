@@ -12,7 +12,8 @@ kept from the run's log. Then ``REPORTS/meshes.csv``, ``scores.csv`` and ``grasp
 variant's published results.csv) and ``sweep.json``
 (variants, commit, machine, wall time per variant), and the report ``REPORTS/noise.md`` with its
 plots (``python -m geocage.reporting.noise_report REPORTS`` regenerates them from those files).
-``--no-run`` reads the store only; ``--only`` runs and reports just the named variants.
+``--no-run`` reads the store only; ``--only`` runs and collects just the named variants (the
+tables keep the other variants' rows from earlier runs).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+import pandas as pd  # noqa: E402
 from ablation_paired import git_commit  # noqa: E402
 from machine import describe  # noqa: E402
 
@@ -84,8 +86,14 @@ def main() -> None:
     reasons = {name: sweep["variants"].get(name, {}).get("failed", {}) for name in names}
     tables = noise.collect(params_path, Store(Path(args.store)), reports, names, reasons)
     reports.mkdir(parents=True, exist_ok=True)
+    order = {name: i for i, name in enumerate(params.variants)}
     for table, frame in tables.items():
-        frame.to_csv(reports / f"{table}.csv", index=False, lineterminator="\n")
+        path = reports / f"{table}.csv"
+        if path.is_file():  # the other variants' rows stay (run and reported one at a time)
+            earlier = pd.read_csv(path, keep_default_na=False, na_values=[""])
+            frame = pd.concat([earlier[~earlier["variant"].isin(names)], frame], ignore_index=True)
+            frame = frame.sort_values("variant", key=lambda v: v.map(order), kind="stable")
+        frame.to_csv(path, index=False, lineterminator="\n")
     sweep["params"] = str(params_path.relative_to(ROOT)) if params_path.is_relative_to(ROOT) else params_path.name
     sweep_file.write_text(json.dumps(sweep, indent=1, sort_keys=True) + "\n")
     objects = list(params.experiment.objects)

@@ -58,3 +58,40 @@ def fig7(panels: list[dict], path: Path) -> None:
     figure.tight_layout()
     figure.savefig(path, dpi=110, metadata={"Software": None})
     plt.close(figure)
+
+
+def path_lines(ax, vertices: np.ndarray, path: np.ndarray, up: str = "+z", colour=(0.1, 0.3, 0.95)) -> None:
+    """The edge path ``path`` (k,) vertex indices drawn over a :func:`score_panel` (same axes)."""
+    axis = {"x": 0, "y": 1, "z": 2}[up[1]]
+    v = np.roll(np.asarray(vertices, np.float64)[np.asarray(path, dtype=np.int64)], 2 - axis, axis=1)
+    if up[0] == "-":
+        v[:, 1:] *= -1
+    ax.plot(v[:, 0], v[:, 1], v[:, 2], color=colour, linewidth=2.2, zorder=10)
+
+
+def fig8(rows: list[dict], path: Path) -> None:
+    """The paper's Fig. 8: one row per attempted grasp setting, first the noisy mesh with the
+    chosen ball red (and for S1 its path blue), then one picture per manipulator marked passed
+    or failed. ``rows``: dicts with vertices, faces, values, ball, path (or None), up, title and
+    cells, a list of (hand name, image (h, w, 3) uint8 or None, passed bool or None)."""
+    plt = _pyplot()
+    columns = 1 + max(len(row["cells"]) for row in rows)
+    figure = plt.figure(figsize=(3.0 * columns, 2.9 * len(rows)))
+    for r, row in enumerate(rows):
+        ax = figure.add_subplot(len(rows), columns, r * columns + 1, projection="3d")
+        score_panel(ax, row["vertices"], row["faces"], row["values"], [row["ball"]], row["title"], row["up"])
+        if row.get("path") is not None and len(row["path"]):
+            path_lines(ax, row["vertices"], row["path"], row["up"])
+        for c, (hand, image, passed) in enumerate(row["cells"]):
+            ax = figure.add_subplot(len(rows), columns, r * columns + 2 + c)
+            ax.set_axis_off()
+            if image is not None:
+                ax.imshow(image)
+            verdict = "not run" if passed is None else ("passed" if passed else "failed")
+            ax.set_title(f"{hand}: {verdict}", fontsize=9,
+                         color={"passed": "darkgreen", "failed": "darkred"}.get(verdict, "black"))
+    figure.suptitle("Attempted cages (as the paper's Fig. 8): noisy sample 1 with the chosen ball red (S1: its path "
+                    "blue), then each hand as synthesize placed it; verdicts of the shake test", fontsize=10)
+    figure.tight_layout()
+    figure.savefig(path, dpi=100, metadata={"Software": None})
+    plt.close(figure)

@@ -16,6 +16,9 @@ moves the keys of the scores and grasp tasks but not of the mesh stages:
   the table, behind the object);
 * ``grasps`` (results.csv): per grasp, the verdict (replicate 1: Table I's) and the certificate's.
 
+A variant whose failed reconstructions kept its aggregate from running (a scan Poisson could not
+close) has no results.csv; its scores and grasps are read from the store instead.
+
 The tables are written as CSV under ``reports/noise/`` and the report (geocage/reporting/
 noise_report.py) is rendered from them alone. (This module reads the task graph, so it lives
 in geocage.workflow; the report below it knows only the tables.)
@@ -23,6 +26,7 @@ in geocage.workflow; the report below it knows only the tables.)
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -97,11 +101,11 @@ def unseen_distances(store: Store, scan_task, remesh_task, vertices_of_interest)
     return [float(d * metres_per_unit * 1000.0) for d in distance]
 
 
-def published_results(reports: Path, name: str) -> pd.DataFrame:
-    """The variant's ``REPORTS/<name>/results.csv`` (rank-1 rows), or an empty table if it has none."""
+def published_results(reports: Path, name: str) -> pd.DataFrame | None:
+    """The variant's ``REPORTS/<name>/results.csv`` (rank-1 rows), or None if it has none."""
     path = reports / name / "results.csv"
     if not path.is_file():
-        return pd.DataFrame(columns=["object", "sample", "scale", "hand", "cage", "rank"])
+        return None
     table = pd.read_csv(path, keep_default_na=False, na_values=[""])
     return table[table["rank"].isna() | (table["rank"] == 1)]
 
@@ -133,6 +137,47 @@ def grasp_rows(name: str, results: pd.DataFrame) -> list[dict]:
             for r, c in zip(grasps.itertuples(), certificate)]
 
 
+def score_rows_from_store(name: str, tasks, store: Store) -> list[dict]:
+    """score_rows for a variant with no published results.csv (a run whose aggregate could not run
+    because reconstructions failed): one row per scores task it computed, from the store."""
+    rows = []
+    for task in tasks:
+        if task.stage != "scores" or "ranking" in task.context.get("tags", {}) and task.context["tags"]["rank"] != 1:
+            continue
+        summary = _summary(store, task)
+        if summary is None:
+            continue
+        row = {"variant": name, **{k: task.label[k] for k in ("object", "sample", "scale")},
+               "sphere_score_pi": summary["best_sphere_score_pi"], "winding_pi": summary["best_winding_pi"],
+               "sphere_unseen_mm": np.nan, "circle_unseen_mm": np.nan}
+        remesh = task.inputs["mesh"]
+        points = remesh.inputs["mesh"].inputs["points"]
+        if points.stage == "scan":
+            row["sphere_unseen_mm"], row["circle_unseen_mm"] = unseen_distances(
+                store, points, remesh, [summary["best_sphere_vertex"], summary["best_circle_vertex"]])
+        rows.append(row)
+    return rows
+
+
+def grasp_rows_from_store(name: str, tasks, store: Store) -> list[dict]:
+    """grasp_rows for a variant with no published results.csv, from the store: one row per grasp
+    it verified (replicate 1) with its certificate, if computed."""
+    certified = {}
+    for task in tasks:
+        if task.stage == "certify":
+            summary = _summary(store, task)
+            if summary is not None:
+                certified[task.inputs["grasp"].key] = summary.get("outcome") == "no_escape_found"
+    rows = []
+    for task in tasks:
+        if task.stage != "verify" or task.label.get("replicate", 1) != 1 or store.check(task.stage, task.key):
+            continue
+        result = json.loads((store.path(task.stage, task.key) / "result.json").read_text())
+        rows.append({"variant": name, **{k: task.label[k] for k in ("object", "sample", "scale", "hand", "cage")},
+                     "passed": bool(result["passed"]), "cage_certified": certified.get(task.inputs["grasp"].key)})
+    return rows
+
+
 def collect(params_path: Path, store: Store, reports: Path, names: list[str] | None = None,
             reasons: dict[str, dict[str, str]] | None = None) -> dict[str, pd.DataFrame]:
     """The three tables over the variants ``names`` (all of the file's by default), each
@@ -144,8 +189,12 @@ def collect(params_path: Path, store: Store, reports: Path, names: list[str] | N
         varied, tasks = variant_tasks(params_path, name)
         results = published_results(reports, name)
         meshes += mesh_rows(name, varied, tasks, store, (reasons or {}).get(name, {}))
-        scores += score_rows(name, tasks, store, results)
-        grasps += grasp_rows(name, results)
+        if results is None:  # failed reconstructions blocked the aggregate: the rest from the store
+            scores += score_rows_from_store(name, tasks, store)
+            grasps += grasp_rows_from_store(name, tasks, store)
+        else:
+            scores += score_rows(name, tasks, store, results)
+            grasps += grasp_rows(name, results)
     return {"meshes": pd.DataFrame(meshes, columns=MESH_COLUMNS), "scores": pd.DataFrame(scores, columns=SCORE_COLUMNS),
             "grasps": pd.DataFrame(grasps, columns=GRASP_COLUMNS)}
 
