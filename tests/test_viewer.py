@@ -204,3 +204,34 @@ def test_view_prints_the_command_and_names_what_exists(cup_run, capsys, monkeypa
         capsys.readouterr().err
     assert pipeline.main(["view", "cup", *common, "--where", "hnd=net"]) == 2
     assert "unknown label 'hnd'" in capsys.readouterr().err
+
+
+def test_pose_every_keeps_every_kth_pose_and_the_verdict(cup_run, tmp_path):
+    """verify.pose_every: the object's poses on sim_step every k-th step and the last; the
+    same result.json as every step's."""
+    import json
+
+    from rerun.chunk import RrdReader
+
+    from geocage.workflow.cache import Store
+    from geocage.workflow.graph import build_graph
+    from geocage.workflow.params import load_params
+
+    store = Store(cup_run["store"])
+
+    def shake(k: int):
+        overrides = [f"verify.pose_every={k}"]
+        assert run_pipeline(cup_run["params"], cup_run["store"], "--only", "verify", "--where", "hand=two_finger",
+                            *[a for o in overrides for a in ("-P", o)], reports=tmp_path / f"r{k}") == 0
+        params, base = load_params(cup_run["params"], overrides)
+        [task] = [t for t in build_graph(params, base) if t.stage == "verify" and t.label["hand"] == "two_finger"]
+        folder = store.path("verify", task.key)
+        rows = sum(chunk.num_rows for chunk in RrdReader(folder / "recording.rrd").stream()
+                   if str(chunk.entity_path) == "/verify/k01/s1/two_finger/S1/object" and not chunk.is_static)
+        return json.loads((folder / "result.json").read_text()), rows
+
+    every, rows_1 = shake(1)
+    tenth, rows_10 = shake(10)
+    assert every == tenth
+    states = every["steps"] + 1  # the start and each simulated step
+    assert rows_1 == states and rows_10 == len(set(range(0, states, 10)) | {states - 1}) < states
