@@ -24,6 +24,7 @@ import re
 import subprocess
 import sys
 import time
+from datetime import datetime
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -83,6 +84,13 @@ def main() -> None:
                                        "failed": reasons}
         sweep.update(commit=git_commit(), machine=describe(), jobs=args.jobs,
                      last_run_wall_s=round(time.perf_counter() - total, 1), last_run=names)
+    for name in names:  # a variant run on its own (pipeline.py with its -P): its wall time from its run.json
+        record = reports / name / "run.json"
+        if "wall_s" not in sweep["variants"].get(name, {}) and record.is_file():
+            run = json.loads(record.read_text())
+            wall = (datetime.fromisoformat(run["finished"]) - datetime.fromisoformat(run["started"])).total_seconds()
+            sweep["variants"][name] = {"overrides": list(params.variants[name]), "wall_s": round(wall, 1),
+                                       "failed": {}, "wall_from": "run.json"}
     reasons = {name: sweep["variants"].get(name, {}).get("failed", {}) for name in names}
     tables = noise.collect(params_path, Store(Path(args.store)), reports, names, reasons)
     reports.mkdir(parents=True, exist_ok=True)
@@ -97,7 +105,8 @@ def main() -> None:
     sweep["params"] = str(params_path.relative_to(ROOT)) if params_path.is_relative_to(ROOT) else params_path.name
     sweep_file.write_text(json.dumps(sweep, indent=1, sort_keys=True) + "\n")
     objects = list(params.experiment.objects)
-    noise_report.plot_meshes([noise.example_meshes(params_path, Store(Path(args.store)), names, obj) for obj in objects],
+    shown = list(params.variants)  # one reconstruction of every variant's kind, whichever were run now
+    noise_report.plot_meshes([noise.example_meshes(params_path, Store(Path(args.store)), shown, obj) for obj in objects],
                              reports / "noise_meshes.png", [params.objects[obj].up for obj in objects])
     print("report:", noise_report.write(reports))
 

@@ -78,6 +78,53 @@ def success_table(data: dict) -> str:
     return "\n".join(lines)
 
 
+def half_success(data: dict) -> pd.DataFrame:
+    """Per hand and cage: success at sigma = 0 and 1 %, the first swept sigma at which success is
+    below half of sigma = 0's (NaN: not within the sweep's largest sigma), and success with each
+    scan variant. Columns cage, hand, zero, one, half_at (a fraction of the radius), the
+    previous sigma (``above_at``: the last at or above half), and ``scan_<views>`` rates."""
+    grasps, meshes = data["grasps"], data["meshes"]
+    table = rates(grasps, ["variant", "cage", "hand"], "passed").set_index(["variant", "cage", "hand"])
+    first = meshes.drop_duplicates("variant").set_index("variant")
+    uniform = first[first["model"] == "uniform"].sort_values("sigma")
+    scans = first[first["model"] == "scan"].sort_values("views", ascending=False)
+    rows = []
+    for cage, hand in _ordered_cells(grasps):
+        rate = {v: table.loc[(v, cage, hand), "rate"] for v in first.index if (v, cage, hand) in table.index}
+        sigmas = [(float(uniform.loc[v, "sigma"]), rate[v]) for v in uniform.index if v in rate]
+        zero = next((r for sigma, r in sigmas if sigma == 0), np.nan)
+        below = [sigma for sigma, r in sigmas if sigma > 0 and r < zero / 2]
+        half_at = min(below) if below else np.nan
+        above = [sigma for sigma, _ in sigmas if sigma < half_at] if below else []
+        row = {"cage": cage, "hand": hand, "zero": zero, "one": next((r for sg, r in sigmas if sg == 0.01), np.nan),
+               "half_at": half_at, "above_at": max(above) if above else np.nan,
+               "largest": max(sg for sg, _ in sigmas) if sigmas else np.nan}
+        for v in scans.index:
+            row[f"scan_{int(scans.loc[v, 'views'])}"] = rate.get(v, np.nan)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def headline_table(data: dict) -> str:
+    """Markdown for the README: per hand and cage, success without noise and with the paper's, the
+    sigma at which it falls below half of sigma = 0's, and success with each scan variant."""
+    frame = half_success(data)
+    scans = [c for c in frame.columns if c.startswith("scan_")]
+    percent = lambda r: "–" if pd.isna(r) else f"{100 * r:.0f} %"  # noqa: E731
+    head = ["cage", "hand", "σ = 0", "σ = 1 % (the paper's)", "below half of σ = 0 at"]
+    head += [f"scan, {c.split('_')[1]} view{'s' if c != 'scan_1' else ''}" for c in scans]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for row in frame.to_dict("records"):
+        if pd.isna(row["half_at"]):
+            half = f"not within {100 * row['largest']:g} %"
+        else:
+            half = f"σ = {100 * row['half_at']:g} % (≥ half at {100 * row['above_at']:g} %)"
+        cells = [row["cage"], row["hand"], percent(row["zero"]), percent(row["one"]), half]
+        cells += [percent(row[c]) for c in scans]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def mesh_table(data: dict) -> str:
     """Markdown: per object and variant, reconstructions that succeeded, and the genus range of the
     Poisson surfaces and of the remeshes."""
@@ -246,6 +293,11 @@ def render(data: dict) -> str:
         "A sample whose reconstruction failed has no grasp: n counts what was tested.",
         "",
         success_table(data),
+        "",
+        "Where success falls to half of its noiseless value (the first swept σ below half of σ = 0's), and "
+        "success with the scans:",
+        "",
+        headline_table(data),
         "",
         "![success against noise](noise_success.png)",
         "",
