@@ -70,3 +70,27 @@ def test_a_variant_must_be_a_valid_run_of_its_file(tmp_path):
     params.write_text(yaml.safe_dump(data))
     with pytest.raises(ParamsError, match="variant name 'Bad Name'"):
         load_params(params)
+
+
+def test_the_readme_noise_table_is_the_reports():
+    readme = (ROOT / "README.md").read_text()
+    block = readme[readme.index("<!-- noise:"):readme.index("<!-- /noise -->")]
+    table = block[block.index("| cage"):].strip()
+    assert table == noise_report.headline_table(noise_report.load(ROOT / "reports" / "noise"))
+
+
+def test_the_readme_quotes_the_noise_sweep_as_its_report_says():
+    import json
+    import re
+
+    readme = (ROOT / "README.md").read_text()
+    start = readme.index("**Noise as sensors make it.**")
+    paragraph = readme[start:readme.index("\n\n", start)]
+    report = (ROOT / "reports" / "noise" / "noise.md").read_text()
+    figures = re.findall(r"\b\d+ of \d+\b|\b\d+/\d+ closed", paragraph)
+    assert figures and all(f in report for f in figures), [f for f in figures if f not in report]
+    sweep = json.loads((ROOT / "reports" / "noise" / "sweep.json").read_text())
+    walls = {f"{v['wall_s'] / 60:.1f} min" for v in sweep["variants"].values()}
+    total = f"{sum(v['wall_s'] for v in sweep['variants'].values()) / 60:.1f} min"
+    quoted = [m for m in re.findall(r"\d+(?:\.\d+)? min", paragraph) if m != "90 min"]  # 90: the target
+    assert quoted and all(m in walls | {total} for m in quoted), quoted
