@@ -25,7 +25,8 @@ benchmarks/results/bench_scores.csv and prints the machine and its load.
 The absolute view (``--absolute``, on by default; ``--only-absolute`` skips the rest) times
 score_mesh itself, as the scores stage calls it, on real remeshes read from the store: Table I's
 (params.yaml, samples 1..``--samples``, each object at its Table I scales) and meshes it was
-not tuned on (the objects of params/extra.yaml that are not Table I's, at scales 1, 4, 8):
+not tuned on (the objects of params/extra.yaml that are not Table I's, at scales 1, 4, 8), and the bunny
+remeshed to ``--large`` vertices at scale 8:
 per mesh and scale one warm-up and ``--calls`` timed calls, and per set and scale the median
 of the meshes' medians and the worst single call, for the compiled walk and, in the same run
 and order, the numpy walk it replaced (``winding_paths(compiled=False)``: the code before,
@@ -440,7 +441,8 @@ def absolute_view(args: argparse.Namespace) -> list[dict]:
     walks = {"compiled": winding.winding_paths,
              "numpy (before)": functools.partial(winding.winding_paths, compiled=False)}
     times: dict = {}
-    for mesh_set, meshes in (("Table I", table1), ("hold-out", hold_out)):
+    large = [("bunny", 1, (SCALE_LARGE,), *remeshed_bunny(args.large))] if args.large else []
+    for mesh_set, meshes in (("Table I", table1), ("hold-out", hold_out), ("large bunny", large)):
         for obj, sample, scales, vertices, faces in meshes:
             for scale in scales:
                 for walk, function in walks.items():
@@ -453,16 +455,19 @@ def absolute_view(args: argparse.Namespace) -> list[dict]:
     print(f"score_mesh on the store's remeshes, {args.calls} timed calls per mesh after a warm-up "
           f"(target: median <= {TARGET_MEDIAN_MS:g} ms, worst <= {TARGET_WORST_MS:g} ms; "
           f"before: median {BEFORE_MS['median']:g} ms, worst {BEFORE_MS['worst']:g} ms)")
-    for (mesh_set, scale, walk), per_mesh in sorted(times.items(), key=lambda item: (item[0][0] != "Table I",
+    sets = ["Table I", "hold-out", "large bunny"]
+    for (mesh_set, scale, walk), per_mesh in sorted(times.items(), key=lambda item: (sets.index(item[0][0]),
                                                                                      item[0][1], item[0][2])):
         medians = [np.median(calls) for *_, calls in per_mesh]
         worst = max(max(calls) for *_, calls in per_mesh)
         slowest = max(per_mesh, key=lambda entry: max(entry[3]))
+        targets = mesh_set != "large bunny"  # the 20 / 40 ms targets are for 1000-vertex meshes
         row = {"set": mesh_set, "scale": scale, "walk": walk, "meshes": len(per_mesh),
                "vertices_median": int(np.median([n for _, _, n, _ in per_mesh])), "calls": args.calls,
                "median_ms": round(1e3 * float(np.median(medians)), 2), "worst_ms": round(1e3 * worst, 2),
                "slowest_mesh": f"{slowest[0]} sample {slowest[1]}",
-               "meets_target": bool(1e3 * np.median(medians) <= TARGET_MEDIAN_MS and 1e3 * worst <= TARGET_WORST_MS),
+               "meets_target": bool(1e3 * np.median(medians) <= TARGET_MEDIAN_MS and 1e3 * worst <= TARGET_WORST_MS)
+               if targets else None,
                "before_median_ms": BEFORE_MS["median"], "before_worst_ms": BEFORE_MS["worst"],
                "first_call_compile_s": round(first["compile"], 2), "first_call_cached_s": round(first["cached"], 3),
                "load_average": load_average(), "machine": machine()}

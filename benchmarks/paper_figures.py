@@ -58,7 +58,8 @@ def placement_picture(rrd: Path, tasks, store: Store, entities: list[str], grasp
 
     layout = blueprint.object_blueprint(entities, grasp=grasp, up=up, tab="placement", play="end", panels=False,
                                         grasp_record=grasp_record(tasks, store, grasp))
-    image = np.asarray(Image.open(blueprint.screenshot(rrd, png, layout, recording.APPLICATION_ID, size=(560, 480))))
+    image = np.asarray(Image.open(blueprint.screenshot(rrd, png, layout, recording.APPLICATION_ID, size=(560, 480),
+                                                       only=blueprint.shown_prefixes(1, grasp))))
     height, width = image.shape[:2]
     return image[int(0.12 * height):int(0.92 * height), int(0.08 * width):int(0.92 * width), :3]
 

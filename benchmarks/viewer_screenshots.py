@@ -5,14 +5,16 @@
 
 For each object (default: bunny and cup) of the run published to ``--reports``: the layout's
 three tabs (geocage/reporting/blueprint.py) as the viewer draws them under xvfb-run,
-each chosen by the blueprint sent beside the recording (the recording is not edited):
+each chosen by the blueprint sent beside the recording (the recording is not edited; the
+viewer opens a copy of just the entities the tabs show, since it takes its picture before a
+100 MB file has streamed in):
 
 * ``<object>_mesh_stages.png``: load, noise, reconstruct, remesh and scores of sample 1;
 * ``<object>_placement_<passed|failed>.png``: the hand after autoclose (end of ``synth_step``);
 * ``<object>_grasp_<passed|failed>_<start|end>.png``: the shake test at step 0 and its last step,
 
 for the first passing and the first failing articulated-hand grasp of Table I in results.csv
-(by scale, sample, hand). ``<out>/README.md`` lists every picture with what it shows.
+at the object's middle scale (then the nearest, by sample and hand). ``<out>/README.md`` lists every picture with what it shows.
 """
 
 from __future__ import annotations
@@ -36,11 +38,14 @@ from geocage.workflow.view import grasp_record  # noqa: E402
 
 def chosen_grasps(results: pd.DataFrame, obj: str) -> dict[str, pd.Series]:
     """{"passed": row, "failed": row}: the first articulated-hand grasp of ``obj`` with that
-    verdict in Table I's rows of results.csv (rank 1), by scale, sample and hand."""
+    verdict in Table I's rows of results.csv (rank 1), at the middle of its scales if it has one
+    there (the nearest scale else), by sample and hand."""
     rows = results[(results["object"] == obj) & results["hand"].notna() & (results["hand"] != "net")]
     if "rank" in rows:
         rows = rows[rows["rank"].isna() | (rows["rank"] == 1)]
-    rows = rows.sort_values(["scale", "sample", "hand", "cage"], kind="stable")
+    middle = sorted(rows["scale"].unique())[len(rows["scale"].unique()) // 2]  # at scale 1 the hand hides the object
+    rows = rows.assign(away=(rows["scale"] - middle).abs()).sort_values(["away", "scale", "sample", "hand", "cage"],
+                                                                        kind="stable")
     return {verdict: group.iloc[0] for verdict, group in
             (("passed", rows[rows["passed"]]), ("failed", rows[~rows["passed"]])) if len(group)}
 
@@ -89,7 +94,8 @@ def main(argv=None) -> int:
         for name, caption, keywords in shots_of(obj, tasks, params, Path(args.store), results):
             start = time.perf_counter()
             layout = blueprint.object_blueprint(keywords.pop("entities"), panels=False, **keywords)
-            blueprint.screenshot(rrd, out / name, layout, recording.APPLICATION_ID, size=size)
+            only = blueprint.shown_prefixes(keywords.get("sample", 1), keywords.get("grasp"))
+            blueprint.screenshot(rrd, out / name, layout, recording.APPLICATION_ID, size=size, only=only)
             print(f"{name}: {caption} ({time.perf_counter() - start:.0f} s)", flush=True)
             lines.append(f"- `{name}`: {caption}.")
     (out / "README.md").write_text("\n".join(lines) + "\n")

@@ -186,9 +186,40 @@ def viewer_command(rrd: Path, layout: Path | None = None) -> list[str]:
     return [rerun_cli(), str(rrd), *([str(layout)] if layout else [])]
 
 
-def screenshot(rrd: Path, png: Path, blueprint, application_id: str, *, size: tuple[int, int] = (1500, 950)) -> Path:
+def shown_prefixes(sample: int, grasp: str | None) -> tuple[str, ...]:
+    """The entity paths the layout's tabs show for ``sample`` and the verify entity ``grasp``."""
+    k = f"k{sample:02d}"
+    prefixes = ["/load", f"/noise/{k}", f"/reconstruct/{k}", f"/remesh/{k}", f"/scores/{k}"]
+    if grasp:
+        _, sample_part, scale, *_ = grasp.split("/")
+        tail = grasp.split("/", 1)[1]
+        prefixes += [f"/synthesize/{tail}", f"/verify/{tail}", f"/scores/{sample_part}/{scale}"]
+    return tuple(prefixes)
+
+
+def _only(rrd: Path, prefixes: tuple[str, ...], folder: Path) -> Path:
+    """A copy of ``rrd`` holding only the entities under ``prefixes`` (``rerun rrd filter``,
+    which copies chunks as they are)."""
+    from geocage.reporting.recording import MERGE_TIMEOUT_S, recording_entities, rerun_cli
+
+    drop = [e for e in recording_entities(rrd)
+            if e != "/" and not any(e == p or e.startswith(p + "/") or p.startswith(e + "/") for p in prefixes)]
+    out = folder / rrd.name
+    done = subprocess.run([rerun_cli(), "rrd", "filter", "-o", str(out), str(rrd),
+                           *[arg for entity in drop for arg in ("--drop-entity", entity)]],
+                          capture_output=True, text=True, timeout=MERGE_TIMEOUT_S)
+    if done.returncode != 0:
+        raise RuntimeError(f"filtering {rrd} failed: {done.stderr.strip()[-400:]}")
+    return out
+
+
+def screenshot(rrd: Path, png: Path, blueprint, application_id: str, *, size: tuple[int, int] = (1500, 950),
+               only: tuple[str, ...] | None = None) -> Path:
     """What Rerun's viewer shows for ``rrd`` under ``blueprint``, as ``png`` (twice ``size``
-    in pixels: the viewer draws at two pixels per point). Raises RuntimeError naming what to
+    in pixels: the viewer draws at two pixels per point). ``only`` (entity path prefixes, e.g.
+    :func:`shown_prefixes`): open a copy holding just those entities, because the viewer takes
+    its picture before a large file (a full run's 100 MB) has streamed in, and would show a
+    hand whose chunks had not arrived yet as no hand. Raises RuntimeError naming what to
     install when xvfb-run, xauth or the software Vulkan driver are missing."""
     from geocage import viewer_sysdeps
 
@@ -203,6 +234,7 @@ def screenshot(rrd: Path, png: Path, blueprint, application_id: str, *, size: tu
         layout = Path(tmp) / "layout.rbl"
         blueprint.save(application_id, str(layout))
         shot = Path(tmp) / "shot.png"
+        rrd = _only(Path(rrd), only, Path(tmp)) if only else rrd
         # RUST_LOG=error: the viewer turns warnings (software rasteriser, a container) into notices
         # over the views; a virtual screen six times the window (which has two pixels per point)
         # puts the pointer, which starts at the screen's centre, outside it: no hover tooltip
