@@ -19,7 +19,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import pandas as pd
 from machine import describe, load_average
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -33,6 +32,20 @@ def verify_megabytes(recordings: Path, obj: str, store: Path) -> float:
     listing = json.loads((recordings / f".{obj}.rrd.sources").read_text())
     return sum((store / e / "recording.rrd").stat().st_size for e in listing
                if e.startswith("verify/") and (store / e / "recording.rrd").is_file()) / 1e6
+
+
+def verdicts_of(obj: str, k: int, store: Path) -> dict[str, bool]:
+    """verify task name -> passed, for the object's grasps with verify.pose_every = k (from the store)."""
+    import json
+
+    sys.path.insert(0, str(ROOT))
+    from geocage.workflow.cache import Store
+    from geocage.workflow.graph import build_graph
+    from geocage.workflow.params import load_params
+
+    params, base = load_params(ROOT / "params.yaml", [f"verify.pose_every={k}"])
+    return {t.name: json.loads((Store(store).path("verify", t.key) / "result.json").read_text())["passed"]
+            for t in build_graph(params, base) if t.stage == "verify" and t.label["object"] == obj}
 
 
 def main() -> int:
@@ -52,16 +65,12 @@ def main() -> int:
             start = time.perf_counter()
             subprocess.run(command, cwd=ROOT, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             wall = time.perf_counter() - start
-            if not (reports / "results.csv").is_file():  # a --where run publishes as a partial one
-                reports = reports / "partial" / "latest"
-            results = pd.read_csv(reports / "results.csv")
-            verdicts[k] = results[results["hand"].notna()][["scale", "sample", "hand", "cage", "passed"]]
-            merged = reports / "recordings" / f"{args.object}.rrd"
+            verdicts[k] = verdicts_of(args.object, k, Path(args.store))
+            merged = reports / "partial" / "latest" / "recordings" / f"{args.object}.rrd"  # a --where run: partial
             rows.append({"object": args.object, "pose_every": k, "merged_mb": round(merged.stat().st_size / 1e6, 1),
                          "verify_mb": round(verify_megabytes(merged.parent, args.object, Path(args.store)), 1),
                          "run_wall_s": round(wall, 1),
-                         "verdicts_equal_k1": bool(verdicts[k].reset_index(drop=True).equals(
-                             verdicts[args.every[0]].reset_index(drop=True))),
+                         "verdicts_equal_k1": verdicts[k] == verdicts[args.every[0]],
                          "load_average": load_average(), "machine": describe()})
             print(rows[-1], flush=True)
     with open(RESULTS, "w", newline="") as handle:
