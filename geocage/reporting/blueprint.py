@@ -63,10 +63,7 @@ def placement_eye(grasp: dict, up: str = "+z"):
         direction = np.cross(normal, up_vector)
         if np.linalg.norm(direction) < 1e-6:  # the normal along up: any side
             direction = np.cross(normal, np.roll(up_vector, 1))
-    direction = direction / np.linalg.norm(direction)
-    if np.dot(direction, point) < 0:  # from the side away from the object's centre (the origin)
-        direction = -direction
-    direction = direction + 0.35 * up_vector
+    direction = direction / np.linalg.norm(direction) + 0.35 * up_vector
     direction /= np.linalg.norm(direction)
     reach = float(grasp.get("finger_length", 0.155)) / float(grasp.get("metres_per_unit", 1.0))
     position = point + (1.0 + 1.8 * reach) * direction
