@@ -103,11 +103,14 @@ def _score_fields(result) -> dict:
 @pytest.mark.parametrize("ranking", ["holdable", "paper"])
 @pytest.mark.parametrize("name", OBJECTS)
 def test_compiled_winding_paths_equal_the_numpy_reference_on_table1_remeshes(noisy, name, ranking, monkeypatch):
-    """The compiled walk (geocage/scores/winding_kernels.py) gives every score, path and
-    chosen centre of the numpy walk bit for bit, at every Table I scale of the object."""
+    """The compiled loops (the walk in geocage/scores/winding_kernels.py, the hop balls'
+    growth, the homology and the ring parities) give every score, path and chosen centre
+    of the numpy references bit for bit, at every Table I scale of the object."""
     import functools
 
+    from geocage.scores import ranking as rankings
     from geocage.scores import scoring, winding
+    from geocage.scores.geodesic import hop_balls
     from geocage.workflow.params import load_params
 
     params, _ = load_params(Path(__file__).resolve().parent.parent / "params.yaml")
@@ -116,6 +119,10 @@ def test_compiled_winding_paths_equal_the_numpy_reference_on_table1_remeshes(noi
         compiled = _score_fields(scoring.score_mesh(vertices, faces, np.pi / scale, ranking=ranking))
         with monkeypatch.context() as patch:
             patch.setattr(scoring, "winding_paths", functools.partial(winding.winding_paths, compiled=False))
+            patch.setattr(scoring, "hop_balls", functools.partial(hop_balls, compiled=False))
+            patch.setattr(rankings.CutParity, "_homology", property(lambda self: self.homology(compiled=False)))
+            patch.setattr(rankings.CutParity, "non_separating",
+                          functools.partialmethod(rankings.CutParity.non_separating, compiled=False))
             reference = _score_fields(scoring.score_mesh(vertices, faces, np.pi / scale, ranking=ranking))
         assert compiled.keys() == reference.keys()
         for field, value in reference.items():

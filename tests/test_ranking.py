@@ -378,6 +378,56 @@ def test_breadth_first_forest_equals_scipy():
     assert len(roots) > 10  # several trees and isolated vertices were exercised
 
 
+def test_kruskal_forest_equals_scipy_minimum_spanning_tree():
+    """The compiled dual forest keeps exactly the edges scipy's minimum_spanning_tree keeps
+    when edge i weighs i + 1 (distinct weights: one minimum forest), on a graph with several
+    components and cycles."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import minimum_spanning_tree
+
+    rng = np.random.default_rng(5)
+    n = 80
+    pairs = np.unique(np.sort(rng.integers(0, 70, (150, 2)), axis=1), axis=0)
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    pairs = pairs[rng.permutation(len(pairs))]  # weight order is not index order of the nodes
+    kept = ranking._kruskal(pairs[:, 1].copy(), pairs[:, 0].copy(), n)
+    weights = np.arange(1, len(pairs) + 1, dtype=np.float64)
+    forest = minimum_spanning_tree(coo_matrix((weights, (pairs[:, 0], pairs[:, 1])), shape=(n, n)).tocsr()).tocoo()
+    assert kept.tolist() == sorted((np.rint(forest.data).astype(np.int64) - 1).tolist())
+    assert 0 < len(kept) < len(pairs) - 10  # cycles were rejected
+
+
+@pytest.mark.parametrize("mesh", [lambda: _arrays(trimesh.creation.torus(0.7, 0.3, major_sections=24,
+                                                                         minor_sections=12)),
+                                  arched_sphere, lambda: _two_tori()], ids=["torus", "arched-sphere", "two-tori"])
+def test_compiled_homology_and_parities_equal_the_numpy_reference(mesh):
+    """CutParity's compiled homology (dual forest and generator paths) and ring parities give
+    the arrays of the scipy and numpy reference, on every closed ring of three radii."""
+    vertices, faces = mesh()
+    graph = mesh_graph(vertices, faces)
+    parity = ranking.CutParity(len(vertices), faces, graph.edges)
+    assert parity.valid and parity.generators >= 2
+    compiled, reference = parity.homology(compiled=True), parity.homology(compiled=False)
+    for a, b in zip(compiled, reference):
+        assert a.dtype == b.dtype and np.array_equal(a, b)
+    found = 0
+    for radius in (0.5, 1.0, 1.6):
+        paths = score_mesh(vertices, faces, radius)._paths
+        use = np.repeat(paths.closed, np.diff(paths.ptr))
+        fast = parity.non_separating(paths.ptr, paths.edge_u, paths.edge_w, use)
+        slow = parity.non_separating(paths.ptr, paths.edge_u, paths.edge_w, use, compiled=False)
+        assert fast.dtype == slow.dtype and np.array_equal(fast, slow), radius
+        found += int(fast.sum())
+    assert found > 0  # handles were found, not only separating rings
+
+
+def _two_tori():
+    a = trimesh.creation.torus(0.7, 0.3, major_sections=20, minor_sections=10)
+    b = trimesh.creation.torus(0.5, 0.2, major_sections=16, minor_sections=8)
+    b.apply_translation([3.0, 0.0, 0.0])
+    return _arrays(trimesh.util.concatenate([a, b]))
+
+
 def test_ring_sides_down_the_tree_equal_the_cut_graph_components():
     """SlipMargins' compiled sides (crossing parity down CutParity's tree, with each side's
     reach and size) against cutting the edge graph along each ring, on two components (a

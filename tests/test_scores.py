@@ -187,6 +187,25 @@ def test_hop_balls_match_networkx_breadth_first_search(radius, hop_distance):
     assert np.array_equal(result.ball_sizes, [len(result.ball(p)) for p in range(len(vertices))])
 
 
+@pytest.mark.parametrize("mesh, hops", [(lambda: ellipsoid(2), 3), (lambda: ellipsoid(2), 40),
+                                         (lambda: torus(24, 12), 7), (lambda: ellipsoid(4), 9),
+                                         (lambda: ellipsoid(4), 0)],
+                         ids=["ellipsoid-3", "ellipsoid-whole", "torus-7", "many-clusters-9", "many-clusters-0"])
+def test_compiled_hop_balls_equal_the_numpy_growth(mesh, hops):
+    """hop_balls' compiled growth gives the numpy reference's arrays bit for bit, on one
+    cluster and (a 2,562-vertex mesh) on many clusters in several regions."""
+    from geocage.scores import geodesic
+
+    vertices, faces = mesh()
+    graph = geodesic.mesh_graph(vertices, faces)
+    hop_balls = geodesic.hop_balls
+    fast, slow = hop_balls(graph, vertices, hops), hop_balls(graph, vertices, hops, compiled=False)
+    for name in ("cluster_of", "bit_of", "sources", "ptr", "vertex", "words"):
+        a, b = getattr(fast, name), getattr(slow, name)
+        assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes(), name
+    assert fast.n_clusters == (1 if len(vertices) <= 1024 else -(-len(vertices) // 256))
+
+
 def test_hop_radius_exactly_on_a_hop_includes_that_hop():
     vertices, faces = sphere(2)
     ell = score_mesh(vertices, faces, 1.0).mean_edge_length

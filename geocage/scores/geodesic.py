@@ -32,6 +32,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
+import numba
 import numpy as np
 
 from geocage.scores.curvature import edge_face_counts
@@ -290,13 +291,67 @@ class _NeighbourOr:
         return grown
 
 
+def _grow_numpy(words: np.ndarray, neighbour_or: _NeighbourOr, within: np.ndarray, max_hops: int) -> None:
+    """Breadth-first growth of packed balls, in place: step ``h`` sets each of the first
+    ``within[h]`` nodes' words to the OR of its own and its neighbours' words after step
+    ``h - 1``.
+
+    words : (count + 1, w) uint64, the last row zero (the sentinel's) ; within :
+    (max_hops + 1,) int, nondecreasing, at most count. Stops once a step over all nodes
+    changes nothing.
+    """
+    count = len(words) - 1
+    for hops in range(1, max_hops + 1):
+        m = int(within[hops])
+        grown = neighbour_or(words, m)
+        if m == count and np.array_equal(grown, words[:m]):
+            break
+        words[:m] = grown
+
+
+@numba.njit(cache=True, nogil=True)
+def _grow_kernel(words, table, within, max_hops):  # pragma: no cover - compiled
+    """:func:`_grow_numpy` in a compiled loop: the same steps, the same bits.
+
+    words : (count + 1, w) uint64, grown in place ; table : (d + 1, count) int64, node i's
+    own row, then its neighbours' rows (``count``, the zero row, where it has fewer) ;
+    within : (max_hops + 1,) int64.
+    """
+    count, n_words = words.shape[0] - 1, words.shape[1]
+    width = table.shape[0]
+    grown = np.empty_like(words)
+    for hops in range(1, max_hops + 1):
+        m = within[hops]
+        changed = False
+        for i in range(m):
+            out, own = grown[i], words[table[0, i]]
+            for k in range(n_words):
+                out[k] = own[k]
+            for j in range(1, width):
+                row = table[j, i]
+                if row == count:
+                    continue
+                other = words[row]
+                for k in range(n_words):  # contiguous: the compiler vectorises it
+                    out[k] |= other[k]
+            if not changed:
+                mine = words[i]
+                for k in range(n_words):
+                    if out[k] != mine[k]:
+                        changed = True
+                        break
+        if m == count and not changed:
+            break
+        words[:m] = grown[:m]
+
+
 def _groups(n_clusters: int, n_vertices: int) -> list[tuple[int, int]]:
     """Cluster ranges whose (clusters x vertices) int32 maps fit in MAP_BYTES."""
     per_group = max(1, MAP_BYTES // (4 * (n_vertices + 1)))
     return [(start, min(start + per_group, n_clusters)) for start in range(0, n_clusters, per_group)]
 
 
-def hop_balls(graph: MeshGraph, vertices: np.ndarray, max_hops: int) -> BallSets:
+def hop_balls(graph: MeshGraph, vertices: np.ndarray, max_hops: int, compiled: bool = True) -> BallSets:
     """Balls of all vertices with at most ``max_hops`` edges on the shortest edge path.
 
     Parameters
@@ -304,6 +359,9 @@ def hop_balls(graph: MeshGraph, vertices: np.ndarray, max_hops: int) -> BallSets
     graph : MeshGraph
     vertices : (n, 3) float, positions (used only to form spatially compact clusters).
     max_hops : int >= 0
+    compiled : bool
+        Grow the words in a compiled loop (:func:`_grow_kernel`) or with numpy
+        (:func:`_grow_numpy`, the reference); the same bits either way.
     """
     cluster_of, bit_of, sources = make_clusters(vertices)
     n_clusters, n_words = len(sources), sources.shape[1] // WORD_BITS
@@ -318,7 +376,6 @@ def hop_balls(graph: MeshGraph, vertices: np.ndarray, max_hops: int) -> BallSets
         local[cluster, vertex] = np.arange(count, dtype=np.int32)
         table = local[cluster[None, :], graph.neighbours[vertex].T]  # (d + 1, count)
         table[table < 0] = count  # the zero word
-        neighbour_or = _NeighbourOr(table, count)
         words = np.zeros((count + 1, n_words), dtype=np.uint64)
         centre = np.nonzero(level == 0)[0]
         bit = bit_of[vertex[centre]]
@@ -326,12 +383,10 @@ def hop_balls(graph: MeshGraph, vertices: np.ndarray, max_hops: int) -> BallSets
         # Only vertices within `hops` of their cluster can be in a ball after `hops` steps;
         # nodes are sorted by level, so they are a prefix.
         within = np.searchsorted(level, np.arange(max_hops + 1), side="right")
-        for hops in range(1, max_hops + 1):
-            m = int(within[hops])
-            grown = neighbour_or(words, m)
-            if m == count and np.array_equal(grown, words[:m]):
-                break
-            words[:m] = grown
+        if compiled:
+            _grow_kernel(words, np.ascontiguousarray(table, dtype=np.int64), within.astype(np.int64), max_hops)
+        else:
+            _grow_numpy(words, _NeighbourOr(table, count), within, max_hops)
         parts.append((cluster + start, vertex, words[:count]))
     cluster = np.concatenate([p[0] for p in parts])
     vertex = np.concatenate([p[1] for p in parts])

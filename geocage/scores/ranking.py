@@ -238,6 +238,13 @@ class CutParity:
     def _homology(self):
         """Tree-cotree: the 2g leftover edges' slots per mesh edge (-1 elsewhere) and, per
         generator, which tree edges (by child vertex) its cycle uses: (2g, n_total) bool."""
+        return self.homology(compiled=True)
+
+    def homology(self, compiled: bool = True):
+        """What :attr:`_homology` holds, computed afresh: with compiled loops for the dual
+        spanning forest (Kruskal in weight order, which is the minimum spanning forest that
+        scipy finds: the weights are distinct) and the generators' tree paths, or
+        (``compiled=False``) with scipy and numpy, the reference; the same arrays."""
         parent, child, _ = self._tree
         faces, e, n_total = self._faces, self._all_edges, self.n_total
         keys = np.sort(e, axis=1)
@@ -256,25 +263,31 @@ class CutParity:
         low, high = face_pair[rest].min(axis=1), face_pair[rest].max(axis=1)
         _, first = np.unique(low * m_total + high, return_index=True)
         rest_simple = rest[np.sort(first)]
-        dual = coo_matrix((np.arange(1, len(rest_simple) + 1, dtype=np.float64),
-                           (face_pair[rest_simple].min(axis=1), face_pair[rest_simple].max(axis=1))),
-                          shape=(m_total, m_total)).tocsr()
-        forest = minimum_spanning_tree(dual).tocoo()
         cotree = np.zeros(len(e), dtype=bool)
-        cotree[rest_simple[np.rint(forest.data).astype(np.int64) - 1]] = True
+        if compiled:
+            cotree[rest_simple[_kruskal(face_pair[rest_simple, 0], face_pair[rest_simple, 1], m_total)]] = True
+        else:
+            dual = coo_matrix((np.arange(1, len(rest_simple) + 1, dtype=np.float64),
+                               (face_pair[rest_simple].min(axis=1), face_pair[rest_simple].max(axis=1))),
+                              shape=(m_total, m_total)).tocsr()
+            forest = minimum_spanning_tree(dual).tocoo()
+            cotree[rest_simple[np.rint(forest.data).astype(np.int64) - 1]] = True
         leftover = np.nonzero((child < 0) & ~cotree)[0]
         # generator l: the edge itself plus the tree path between its ends; a crossing of
         # tree edge (parent(c), c) lies on that path when c is an ancestor-or-self of
         # exactly one of the two ends
-        marks = np.zeros((len(leftover), n_total), dtype=bool)
-        for end in (0, 1):
-            current = e[leftover, end].copy()
-            rows = np.arange(len(leftover))
-            while len(current):
-                marks[rows, current] ^= True
-                current = parent[current]
-                keep = current >= 0
-                current, rows = current[keep], rows[keep]
+        if compiled:
+            marks = _generator_marks(np.ascontiguousarray(e[leftover]), parent, n_total)
+        else:
+            marks = np.zeros((len(leftover), n_total), dtype=bool)
+            for end in (0, 1):
+                current = e[leftover, end].copy()
+                rows = np.arange(len(leftover))
+                while len(current):
+                    marks[rows, current] ^= True
+                    current = parent[current]
+                    keep = current >= 0
+                    current, rows = current[keep], rows[keep]
         slot = np.full(len(e), -1, dtype=np.int64)
         slot[leftover] = np.arange(len(leftover))
         return slot[: len(self.edges)], marks  # the mesh's own edges come first
@@ -284,20 +297,24 @@ class CutParity:
         return np.searchsorted(self.edge_keys, undirected_keys(u, w, self.n))
 
     def non_separating(self, ptr: np.ndarray, edge_u: np.ndarray, edge_w: np.ndarray,
-                       use: np.ndarray) -> np.ndarray:
+                       use: np.ndarray, compiled: bool = True) -> np.ndarray:
         """For closed curves given as their crossed edges, curve i's in rows ptr[i]:ptr[i + 1]
         of edge_u, edge_w (t,), rows with ``use`` False ignored: (n_curves,) bool, True
-        where the curve does not separate its surface. Requires ``valid``."""
+        where the curve does not separate its surface. Requires ``valid``. The parities
+        are counted in a compiled loop, or (``compiled=False``) with numpy, the reference."""
         n_curves = len(ptr) - 1
         if not self.generators or not len(edge_u):
             return np.zeros(n_curves, dtype=bool)
         edge = self.edge_ids(edge_u, edge_w)
         leftover_slot, marks = self._homology
-        crossing = np.zeros((len(edge), self.generators), dtype=np.int8)
         child = self._tree[1][edge]
+        slot = leftover_slot[edge]
+        if compiled:
+            return _odd_crossings(np.asarray(ptr, dtype=np.int64), child, slot, np.asarray(use, dtype=np.bool_),
+                                  np.ascontiguousarray(marks.T))
+        crossing = np.zeros((len(edge), self.generators), dtype=np.int8)
         tree = use & (child >= 0)
         crossing[tree] = marks[:, child[tree]].T
-        slot = leftover_slot[edge]
         own = np.nonzero(use & (slot >= 0))[0]
         crossing[own, slot[own]] ^= 1
         has = np.diff(ptr) > 0
@@ -383,6 +400,66 @@ def _bfs_forest(n, edges, roots):  # pragma: no cover - compiled
             order[k] = queue[j]
             k += 1
     return parent, order[:k]
+
+
+@numba.njit(cache=True, nogil=True)
+def _odd_crossings(ptr, child, slot, use, marks_by_vertex):  # pragma: no cover - compiled
+    """Whether curve i crosses some generator an odd number of times: its used rows
+    ptr[i]:ptr[i + 1] each cross the generators marked at their tree child (``child`` >= 0,
+    ``marks_by_vertex`` (n_total, 2g) bool) or their own leftover slot (``slot`` >= 0);
+    (n_curves,) bool."""
+    n_curves, g = len(ptr) - 1, marks_by_vertex.shape[1]
+    out = np.zeros(n_curves, dtype=np.bool_)
+    parity = np.zeros(g, dtype=np.bool_)
+    for i in range(n_curves):
+        parity[:] = False
+        for r in range(ptr[i], ptr[i + 1]):
+            if not use[r]:
+                continue
+            if child[r] >= 0:
+                for k in range(g):
+                    parity[k] ^= marks_by_vertex[child[r], k]
+            if slot[r] >= 0:
+                parity[slot[r]] ^= True
+        out[i] = parity.any()
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _kruskal(a, b, n):  # pragma: no cover - compiled
+    """Spanning forest of the graph on n nodes with edges (a[i], b[i]) of weight i: the
+    edges Kruskal's rule keeps, taking them in order (the minimum spanning forest, unique
+    because the weights are distinct); (k,) int64 edge indices, ascending."""
+    root = np.arange(n)
+    keep = np.empty(len(a), dtype=np.int64)
+    count = 0
+    for i in range(len(a)):
+        x, y = a[i], b[i]
+        while root[x] != x:
+            root[x] = root[root[x]]
+            x = root[x]
+        while root[y] != y:
+            root[y] = root[root[y]]
+            y = root[y]
+        if x != y:
+            root[max(x, y)] = min(x, y)
+            keep[count] = i
+            count += 1
+    return keep[:count]
+
+
+@numba.njit(cache=True, nogil=True)
+def _generator_marks(ends, parent, n):  # pragma: no cover - compiled
+    """For each edge (ends (L, 2) int64), the vertices that are ancestors-or-self of exactly
+    one of its two ends in the forest ``parent`` (n,): (L, n) bool."""
+    marks = np.zeros((ends.shape[0], n), dtype=np.bool_)
+    for row in range(ends.shape[0]):
+        for end in range(2):
+            v = ends[row, end]
+            while v >= 0:
+                marks[row, v] = not marks[row, v]
+                v = parent[v]
+    return marks
 
 
 @numba.njit(cache=True, nogil=True)
