@@ -28,16 +28,18 @@ def edge_face_counts(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np
     return np.stack([keys // n_vertices, keys % n_vertices], axis=1), counts
 
 
-def gauss_curvature(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def gauss_curvature(vertices: np.ndarray, faces: np.ndarray,
+                    edge_counts: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Discrete total Gauss curvature K(v) (angle defect) and the boundary-vertex flags.
 
-    vertices : (n, 3) float64 ; faces : (m, 3) int64, no degenerate faces.
+    vertices : (n, 3) float64 ; faces : (m, 3) int64, no degenerate faces ; edge_counts :
+    what :func:`edge_face_counts` returns for them, if already known.
     Returns K (n,) float64 and boundary (n,) bool; see the module doc for the conventions.
     """
     n = len(vertices)
     angle_sum = np.bincount(faces.ravel(), weights=corner_angles(vertices, faces).ravel(), minlength=n)
     in_face = np.bincount(faces.ravel(), minlength=n) > 0
-    edges, counts = edge_face_counts(faces, n)
+    edges, counts = edge_face_counts(faces, n) if edge_counts is None else edge_counts
     boundary = np.zeros(n, dtype=bool)
     boundary[edges[counts == 1].ravel()] = True
     full_angle = np.where(boundary, np.pi, TWO_PI)

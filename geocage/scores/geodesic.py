@@ -75,16 +75,19 @@ class MeshGraph:
         return float(self.edge_lengths.mean()) if len(self.edge_lengths) else 0.0
 
 
-def mesh_graph(vertices: np.ndarray, faces: np.ndarray) -> MeshGraph:
+def mesh_graph(vertices: np.ndarray, faces: np.ndarray, edges: np.ndarray | None = None) -> MeshGraph:
     """Edge graph of a triangle mesh.
 
     Parameters
     ----------
     vertices : (n, 3) float64
     faces : (m, 3) int64, indices in [0, n), three distinct indices per face.
+    edges : (e, 2) int64, optional
+        The faces' unique edges as ``edge_face_counts`` gives them, if already known.
     """
     n = len(vertices)
-    edges, _ = edge_face_counts(faces, n)
+    if edges is None:
+        edges, _ = edge_face_counts(faces, n)
     lengths = np.linalg.norm(vertices[edges[:, 1]] - vertices[edges[:, 0]], axis=1)
     src = np.concatenate([edges[:, 0], edges[:, 1]])
     dst = np.concatenate([edges[:, 1], edges[:, 0]])

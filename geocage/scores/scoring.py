@@ -405,7 +405,7 @@ def score_mesh(vertices, faces, radius, geodesic: str = "hops", winding: str = "
     balls, max_hops = _balls(graph, vertices, faces, radius, geodesic, hop_distance, heat)
     sizes, sphere, centres, axes_cov = ball_moments(balls, vertices, curvature)
     axes = principal_axes(axes_cov)
-    paths, edge_faces, inconsistent = _paths(vertices, faces, balls, graph, centres, axes)
+    paths, edge_faces, inconsistent = _paths(vertices, faces, balls, graph, centres, axes, surface.edge_faces)
     chosen = paths.endpoints if winding == "endpoints" else paths.swept
     final, non_separating, parity = _ranked_winding(chosen, paths, surface, edge_faces, ranking, min_ring_edges)
     margins = rankings.SlipMargins(vertices, graph.edges, surface.components[1], centres, axes, paths, non_separating,
@@ -437,6 +437,7 @@ class _Surface(NamedTuple):
     components : (int, (n,) int32), what :func:`face_components` returns.
     normals : (n, 3) float64, outward unit vertex normals.
     concave : (n,) bool
+    edge_faces : (e,) int64, the faces on each edge of ``graph.edges``.
     """
 
     faces: np.ndarray
@@ -449,6 +450,7 @@ class _Surface(NamedTuple):
     components: tuple
     normals: np.ndarray
     concave: np.ndarray
+    edge_faces: np.ndarray
 
 
 def _surface(vertices: np.ndarray, faces: np.ndarray) -> _Surface:
@@ -460,30 +462,31 @@ def _surface(vertices: np.ndarray, faces: np.ndarray) -> _Surface:
     faces, face_index, n_degenerate, n_duplicate = clean_faces(faces)
     if len(faces) == 0:
         raise ValueError("faces must contain at least one triangle with three distinct vertices, got none")
-    graph = mesh_graph(vertices, faces)
+    edges, edge_faces = edge_face_counts(faces, len(vertices))
+    graph = mesh_graph(vertices, faces, edges)
     mean_edge = graph.mean_edge_length
     if not mean_edge > 0:
         raise ValueError("faces must span a surface, got a mean edge length of 0 (all vertices coincide)")
-    curvature, boundary = gauss_curvature(vertices, faces)
+    curvature, boundary = gauss_curvature(vertices, faces, (edges, edge_faces))
     components = face_components(faces, len(vertices))
     normals = outward_normals(vertices, faces, boundary, components)
     concave = concave_centres(vertices, graph.edges, normals, mean_edge)
     return _Surface(faces=faces, face_index=face_index,
                     dropped={"degenerate": n_degenerate, "duplicate": n_duplicate}, graph=graph,
                     mean_edge=mean_edge, curvature=curvature, boundary=boundary, components=components,
-                    normals=normals, concave=concave)
+                    normals=normals, concave=concave, edge_faces=edge_faces)
 
 
-def _paths(vertices, faces, balls, graph, centres, axes):
+def _paths(vertices, faces, balls, graph, centres, axes, edge_faces):
     """The winding paths of every ball, with the mesh's edge-face counts.
 
-    vertices : (n, 3) float64 ; faces : (m, 3) int64 ; centres, axes : (n, 3) float64.
-    Returns the :class:`~geocage.scores.winding.WindingPaths`, the number of faces on
-    each unique edge (e,) int64 and the count of inconsistently oriented edges (int).
+    vertices : (n, 3) float64 ; faces : (m, 3) int64 ; centres, axes : (n, 3) float64 ;
+    edge_faces : (e,) int64, the number of faces on each unique edge.
+    Returns the :class:`~geocage.scores.winding.WindingPaths`, ``edge_faces`` and the
+    count of inconsistently oriented edges (int).
     """
     n = len(vertices)
     twins, slots = face_twins(faces, n)
-    _, edge_faces = edge_face_counts(faces, n)
     inconsistent = int((edge_faces == 2).sum() - (twins >= 0).sum() // 2)
     paths = winding_paths(vertices, faces, twins, slots, balls, graph.neighbours, centres, axes)
     return paths, edge_faces, inconsistent

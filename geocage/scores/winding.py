@@ -121,13 +121,19 @@ def face_twins(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarr
     start = faces.ravel()
     end = faces[:, [1, 2, 0]].ravel()
     key = start * n_vertices + end
-    unique, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
     order = np.argsort(key, kind="stable")
+    ordered = key[order]
+    # each half-edge's run of equal keys in sorted order: unique exactly when the run has one
+    new_run = np.concatenate([[True], ordered[1:] != ordered[:-1]]) if len(key) else np.zeros(0, dtype=bool)
+    run_start = np.nonzero(new_run)[0]
+    run_count = np.diff(np.append(run_start, len(key)))
+    single = np.empty(len(key), dtype=bool)
+    single[order] = np.repeat(run_count == 1, run_count)
     reverse = end * n_vertices + start
-    pos = np.minimum(np.searchsorted(unique, reverse), len(unique) - 1)
-    ok = (unique[pos] == reverse) & (counts[pos] == 1) & (counts[inverse] == 1)
+    pos = np.minimum(np.searchsorted(ordered, reverse), max(len(key) - 1, 0))
+    ok = (ordered[pos] == reverse) & single[order[pos]] & single if len(key) else single
     half = np.full(len(key), -1, dtype=np.int64)
-    half[ok] = order[np.searchsorted(key[order], reverse[ok])]
+    half[ok] = order[pos[ok]]
     twin = np.where(half >= 0, half // 3, -1).reshape(-1, 3)
     slot = np.where(half >= 0, half % 3, -1).reshape(-1, 3)
     return twin, slot
