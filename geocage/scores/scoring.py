@@ -405,11 +405,13 @@ def score_mesh(vertices, faces, radius, geodesic: str = "hops", winding: str = "
     balls, max_hops = _balls(graph, vertices, faces, radius, geodesic, hop_distance, heat)
     sizes, sphere, centres, axes_cov = ball_moments(balls, vertices, curvature)
     axes = principal_axes(axes_cov)
-    paths, edge_faces, inconsistent = _paths(vertices, faces, balls, graph, centres, axes, surface.edge_faces)
+    frames = plane_frames(axes)
+    paths, edge_faces, inconsistent = _paths(vertices, faces, balls, graph, centres, axes, surface.edge_faces,
+                                             frames)
     chosen = paths.endpoints if winding == "endpoints" else paths.swept
     final, non_separating, parity = _ranked_winding(chosen, paths, surface, edge_faces, ranking, min_ring_edges)
     margins = rankings.SlipMargins(vertices, graph.edges, surface.components[1], centres, axes, paths, non_separating,
-                                   plane_frames(axes), parity, slip_cone=slip_cone)
+                                   frames, parity, slip_cone=slip_cone)
     half_score = _half_radius_score(graph, vertices, faces, radius, geodesic, hop_distance, heat, curvature)
     return ScoreResult(
         vertices=vertices, faces=faces, face_index=surface.face_index, radius=radius, geodesic=geodesic,
@@ -477,18 +479,19 @@ def _surface(vertices: np.ndarray, faces: np.ndarray) -> _Surface:
                     normals=normals, concave=concave, edge_faces=edge_faces)
 
 
-def _paths(vertices, faces, balls, graph, centres, axes, edge_faces):
+def _paths(vertices, faces, balls, graph, centres, axes, edge_faces, frames):
     """The winding paths of every ball, with the mesh's edge-face counts.
 
     vertices : (n, 3) float64 ; faces : (m, 3) int64 ; centres, axes : (n, 3) float64 ;
-    edge_faces : (e,) int64, the number of faces on each unique edge.
+    edge_faces : (e,) int64, the number of faces on each unique edge ; frames : the
+    planes' (e1, e2), two (n, 3) float64 (``plane_frames``).
     Returns the :class:`~geocage.scores.winding.WindingPaths`, ``edge_faces`` and the
     count of inconsistently oriented edges (int).
     """
     n = len(vertices)
     twins, slots = face_twins(faces, n)
     inconsistent = int((edge_faces == 2).sum() - (twins >= 0).sum() // 2)
-    paths = winding_paths(vertices, faces, twins, slots, balls, graph.neighbours, centres, axes)
+    paths = winding_paths(vertices, faces, twins, slots, balls, graph.neighbours, centres, axes, frames=frames)
     return paths, edge_faces, inconsistent
 
 

@@ -443,14 +443,16 @@ class _Crossings(NamedTuple):
     ptr: np.ndarray
 
 
-def winding_paths(vertices, faces, twins, slots, balls, neighbours, centres, axes, compiled: bool = True):
+def winding_paths(vertices, faces, twins, slots, balls, neighbours, centres, axes, compiled: bool = True,
+                  frames=None):
     """Walk every centre's winding path from its seed face along the plane, both ways.
 
     Two walkers per centre (forward across entry edges, backward across exit edges) only
     decide the crossing edges, in compiled loops (geocage/scores/winding_kernels.py; with
     ``compiled=False`` the numpy reference, every walker one face per numpy step); the
     crossing points, turns and path vertices are computed afterwards in one numpy pass.
-    Both give the same bytes. Returns a :class:`WindingPaths`.
+    Both give the same bytes. ``frames``: :func:`plane_frames` of ``axes``, if already
+    known (the numpy reference computes its own). Returns a :class:`WindingPaths`.
     """
     n = len(vertices)
     planes = _Planes(vertices, centres, axes)
@@ -459,7 +461,8 @@ def winding_paths(vertices, faces, twins, slots, balls, neighbours, centres, axe
     edges = _seed_edges(seed, faces, planes)
     walk, closed = walking(seed, edges, faces, twins, slots, balls, planes)
     if compiled:
-        e1, e2 = plane_frames(axes)
+        frames = plane_frames(axes) if frames is None else frames
+        e1, e2 = frames
         ptr, length, path, cross_u, cross_w, plane_x, plane_y = winding_kernels.path_kernel(
             walk.who, walk.forward, walk.u, walk.w, walk.d_u, walk.d_w, walk.step, edges.p, edges.u, edges.w,
             edges.d_u, edges.d_w, closed, planes.x, planes.y, planes.z, np.ascontiguousarray(centres), e1, e2)
@@ -474,7 +477,7 @@ def winding_paths(vertices, faces, twins, slots, balls, neighbours, centres, axe
         endpoints, swept, perimeter = _winding_angles(theta, plane_x, plane_y, crossings.ptr, crossings.length,
                                                       edges.p, closed)
         ptr = crossings.ptr
-    paper = _vertex_endpoint_winding(vertices, centres, axes, ptr, path)
+    paper = _vertex_endpoint_winding(vertices, centres, axes, ptr, path, frames if compiled else None, compiled)
     return WindingPaths(endpoints=endpoints, swept=swept, paper=paper, closed=closed, perimeter=perimeter,
                         ptr=ptr, vertex=path, edge_u=cross_u, edge_w=cross_w, plane_x=plane_x, plane_y=plane_y)
 
@@ -672,26 +675,36 @@ def _polar_angle(vectors: np.ndarray, e1: np.ndarray, e2: np.ndarray) -> np.ndar
     return np.arctan2(np.einsum("ij,ij->i", vectors, e2), np.einsum("ij,ij->i", vectors, e1))
 
 
-def _vertex_endpoint_winding(vertices, centres, axes, ptr, path) -> np.ndarray:
+def _vertex_endpoint_winding(vertices, centres, axes, ptr, path, frames=None, compiled: bool = False) -> np.ndarray:
     """The paper-literal W: 2 pi - the angle at Z between the projected first and last
     distinct *vertices* of the edge path (closed or not); pi with fewer than two.
-    (n,) float64."""
+    (n,) float64. ``frames``: :func:`plane_frames` of ``axes``, if already known;
+    ``compiled``: find each path's first and last distinct vertex in a compiled loop."""
     n = len(centres)
-    owner = np.repeat(np.arange(n), np.diff(ptr))
-    first_vertex = np.full(n, -1, dtype=np.int64)
-    has = np.diff(ptr) > 0
-    first_vertex[has] = path[ptr[:-1][has]]
-    # the last entry of each path that differs from its first vertex (a closed path ends
-    # on its first vertex, and consecutive entries may repeat)
-    position = np.where(path != first_vertex[owner], np.arange(len(path)), -1)
-    last_index = np.full(n, -1, dtype=np.int64)
-    if has.any():
-        last_index[has] = np.maximum.reduceat(position, ptr[:-1][has])
+    if compiled:
+        first_vertex, last_index = winding_kernels.distinct_ends_kernel(ptr, path)
+    else:
+        first_vertex, last_index = _distinct_ends(ptr, path, n)
     ok = last_index >= 0
     out = np.full(n, np.pi)
     if ok.any():
-        e1, e2 = plane_frames(axes[ok])
+        e1, e2 = plane_frames(axes[ok]) if frames is None else (frames[0][ok], frames[1][ok])
         angle_a = _polar_angle(vertices[first_vertex[ok]] - centres[ok], e1, e2)
         angle_b = _polar_angle(vertices[path[last_index[ok]]] - centres[ok], e1, e2)
         out[ok] = _endpoint_winding(angle_a, angle_b)
     return out
+
+
+def _distinct_ends(ptr: np.ndarray, path: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each path's first vertex (-1 for an empty path) and the row of its last entry that
+    differs from it (-1 if none: a closed path ends on its first vertex, and consecutive
+    entries may repeat); two (n,) int64."""
+    owner = np.repeat(np.arange(n), np.diff(ptr))
+    first_vertex = np.full(n, -1, dtype=np.int64)
+    has = np.diff(ptr) > 0
+    first_vertex[has] = path[ptr[:-1][has]]
+    position = np.where(path != first_vertex[owner], np.arange(len(path)), -1)
+    last_index = np.full(n, -1, dtype=np.int64)
+    if has.any():
+        last_index[has] = np.maximum.reduceat(position, ptr[:-1][has])
+    return first_vertex, last_index

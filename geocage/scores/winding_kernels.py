@@ -285,3 +285,23 @@ def angles_kernel(theta, plane_x, plane_y, ptr, closed, has_seed):  # pragma: no
         elif has_seed[c]:
             endpoints[c] = two_pi - abs(_wrap(theta[ptr[c + 1] - 1] - theta[ptr[c]]))
     return endpoints, swept, perimeter
+
+
+@numba.njit(cache=True, nogil=True)
+def distinct_ends_kernel(ptr, path):  # pragma: no cover - compiled
+    """``winding._distinct_ends`` in a compiled loop: each path's first vertex (-1 when
+    empty) and the row of its last entry that differs from it (-1 if none); two (n,) int64.
+
+    ptr : (n + 1,) int64 ; path : (t,) int64, the path vertices in path order."""
+    n = len(ptr) - 1
+    first_vertex = np.full(n, -1, dtype=np.int64)
+    last_index = np.full(n, -1, dtype=np.int64)
+    for c in range(n):
+        if ptr[c + 1] == ptr[c]:
+            continue
+        first_vertex[c] = path[ptr[c]]
+        for i in range(ptr[c + 1] - 1, ptr[c], -1):
+            if path[i] != first_vertex[c]:
+                last_index[c] = i
+                break
+    return first_vertex, last_index
