@@ -515,8 +515,8 @@ def test_winding_matches_the_reference(mesh, radius, monkeypatch):
     vertices, faces = mesh()
     stalls = []
     nearest = winding._nearest_crossing_faces
-    monkeypatch.setattr(winding, "_nearest_crossing_faces", lambda centre, *a: stalls.append(len(centre))
-                        or nearest(centre, *a))
+    monkeypatch.setattr(winding, "_nearest_crossing_faces", lambda centre, *a, **k: stalls.append(len(centre))
+                        or nearest(centre, *a, **k))
     result = score_mesh(vertices, faces, radius, hop_distance="edges", ranking="paper")
     graph = mesh_graph(vertices, faces)
     hops = int(np.floor(radius / result.mean_edge_length * (1 + 1e-12)))
@@ -738,8 +738,8 @@ def test_compiled_walk_equals_the_numpy_walk(mesh, radius, loops, monkeypatch):
     vertices, faces = mesh()
     stalls = []
     nearest = winding._nearest_crossing_faces
-    monkeypatch.setattr(winding, "_nearest_crossing_faces", lambda centre, *a: stalls.append(len(centre))
-                        or nearest(centre, *a))
+    monkeypatch.setattr(winding, "_nearest_crossing_faces", lambda centre, *a, **k: stalls.append(len(centre))
+                        or nearest(centre, *a, **k))
     compiled, reference = _paths_of(vertices, faces, radius, True), _paths_of(vertices, faces, radius, False)
     for name in reference.__dataclass_fields__:
         a, b = getattr(reference, name), getattr(compiled, name)

@@ -250,7 +250,7 @@ def seed_faces(balls, faces, neighbours, vertices, planes) -> np.ndarray:
                                        around.face, *_ball_arrays(balls))
     stalled = np.nonzero(seed == winding_kernels.STALLED)[0]
     if len(stalled):
-        seed[stalled] = _nearest_crossing_faces(stalled, faces, balls, vertices, planes)
+        seed[stalled] = _nearest_crossing_faces(stalled, faces, balls, vertices, planes, compiled=True)
     return seed
 
 
@@ -310,9 +310,10 @@ def seed_faces_numpy(balls, faces, neighbours, vertices, planes) -> np.ndarray:
     return seed
 
 
-def _nearest_crossing_faces(centre, faces, balls, vertices, planes):
+def _nearest_crossing_faces(centre, faces, balls, vertices, planes, compiled: bool = False):
     """Crossing face whose centroid is nearest to x_p, for each centre p; (k,) int64, -1
-    when the ball has none.
+    when the ball has none (ties: the lower face index). ``compiled``: each centre's
+    candidates tested in a compiled loop rather than as numpy pairs; the same faces.
 
     A crossing face's heights span an interval of at most its longest edge around 0, so
     only faces whose centroid is that close to the plane are tested. Centres that share
@@ -347,6 +348,9 @@ def _nearest_crossing_faces(centre, faces, balls, vertices, planes):
     pair_plane, pair_face = pair_plane[order], pair_face[order]
     start_of = np.searchsorted(pair_plane, np.arange(len(unique)))
     count_of = np.searchsorted(pair_plane, np.arange(len(unique)), side="right") - start_of
+    if compiled:
+        return winding_kernels.nearest_face_kernel(centre, start_of[group], count_of[group], pair_face, faces,
+                                                   centroid, vertices, *_ball_arrays(balls))
     counts = count_of[group]
     j = np.repeat(np.arange(len(centre)), counts)
     face = pair_face[_ranges(start_of[group], counts)]

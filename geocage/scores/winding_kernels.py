@@ -305,3 +305,35 @@ def distinct_ends_kernel(ptr, path):  # pragma: no cover - compiled
                 last_index[c] = i
                 break
     return first_vertex, last_index
+
+
+@numba.njit(cache=True, nogil=True)
+def nearest_face_kernel(centre, start, count, pair_face, faces, centroid, vertices,
+                        node_map, words, cluster_of, bit_of):  # pragma: no cover - compiled
+    """The candidate face whose centroid is nearest to each centre, among those with all
+    three corners in its ball (``winding._nearest_crossing_faces``, the same squared
+    distances: ((dx^2 + dy^2) + dz^2), as numpy sums a row; ties to the lower face).
+
+    centre : (k,) int64 ; start, count : (k,) int64, each centre's candidates are
+    pair_face[start:start + count] ; faces : (m, 3) int64 ; centroid : (m, 3) float64 ;
+    vertices : (n, 3) float64 ; the BallSets arrays. Returns (k,) int64, -1 where none is in
+    the ball.
+    """
+    out = np.full(len(centre), -1, dtype=np.int64)
+    for j in range(len(centre)):
+        p = centre[j]
+        best_gap, best_face = np.inf, -1
+        for r in range(start[j], start[j] + count[j]):
+            f = pair_face[r]
+            if not (_inside(node_map, words, cluster_of, bit_of, p, faces[f, 0])
+                    and _inside(node_map, words, cluster_of, bit_of, p, faces[f, 1])
+                    and _inside(node_map, words, cluster_of, bit_of, p, faces[f, 2])):
+                continue
+            dx = centroid[f, 0] - vertices[p, 0]
+            dy = centroid[f, 1] - vertices[p, 1]
+            dz = centroid[f, 2] - vertices[p, 2]
+            gap = (dx * dx + dy * dy) + dz * dz
+            if best_face < 0 or gap < best_gap or (gap == best_gap and f < best_face):
+                best_gap, best_face = gap, f
+        out[j] = best_face
+    return out
