@@ -28,9 +28,11 @@ score_mesh itself, as the scores stage calls it, on real remeshes read from the 
 not tuned on (the objects of params/extra.yaml that are not Table I's, at scales 1, 4, 8), and the bunny
 remeshed to ``--large`` vertices at scale 8:
 per mesh and scale one warm-up and ``--calls`` timed calls, and per set and scale the median
-of the meshes' medians and the worst single call, for the compiled walk and, in the same run
-and order, the numpy walk it replaced (``winding_paths(compiled=False)``: the code before,
-unchanged but for its name), beside the figure recorded before the change (BEFORE_MS). The
+of the meshes' medians and the worst single call, for the compiled code and, in the same run
+and order, the numpy references it replaced (``numpy_references``: the walk, the hop balls'
+growth, the homology and the ring parities as numpy and scipy did them: the code before
+but for the edge sort shared within a call and face_twins' single sort), beside the figure
+recorded before the change (BEFORE_MS). The
 first compiled call in a fresh process, with numba's cache empty and with it filled, is
 timed separately. Writes benchmarks/results/bench_scores_absolute.csv. The remeshes must be
 in the store: ``python pipeline.py --until remesh`` and the same with
@@ -40,7 +42,9 @@ in the store: ``python pipeline.py --until remesh`` and the same with
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
+import functools
 import sys
 import time
 from pathlib import Path
@@ -427,29 +431,44 @@ def first_call_seconds() -> dict:
     return out
 
 
-def absolute_view(args: argparse.Namespace) -> list[dict]:
-    """score_mesh on the store's remeshes, compiled walk and numpy walk; prints a table and
-    writes ABSOLUTE (see the module docstring)."""
-    import functools
+@contextlib.contextmanager
+def numpy_references():
+    """score_mesh with every compiled loop of issue 39 replaced by the numpy (and scipy)
+    reference it keeps: the walk (winding_paths(compiled=False)), the hop balls' growth,
+    CutParity's homology and ring parities. The same results; what the code cost before."""
+    from geocage.scores import ranking, scoring, winding
 
-    from geocage.scores import scoring, winding
+    saved = (scoring.winding_paths, scoring.hop_balls, ranking.CutParity._homology, ranking.CutParity.non_separating)
+    scoring.winding_paths = functools.partial(winding.winding_paths, compiled=False)
+    scoring.hop_balls = functools.partial(saved[1], compiled=False)
+    ranking.CutParity._homology = property(lambda self: self.homology(compiled=False))
+    ranking.CutParity.non_separating = functools.partialmethod(saved[3], compiled=False)
+    try:
+        yield
+    finally:
+        scoring.winding_paths, scoring.hop_balls = saved[:2]
+        ranking.CutParity._homology, ranking.CutParity.non_separating = saved[2:]
+
+
+def absolute_view(args: argparse.Namespace) -> list[dict]:
+    """score_mesh on the store's remeshes, compiled and with the numpy references; prints a table and
+    writes ABSOLUTE (see the module docstring)."""
+    from geocage.scores import scoring
 
     store = Path(args.store)
     table1 = store_remeshes(ROOT / "params.yaml", store, args.samples)
     hold_out = store_remeshes(ROOT / "params" / "extra.yaml", store, args.samples,
                               skip=tuple({obj for obj, *_ in table1}), scales=HOLD_OUT_SCALES)
-    walks = {"compiled": winding.winding_paths,
-             "numpy (before)": functools.partial(winding.winding_paths, compiled=False)}
+    walks = {"compiled": contextlib.nullcontext, "numpy (before)": numpy_references}
     times: dict = {}
     large = [("bunny", 1, (SCALE_LARGE,), *remeshed_bunny(args.large))] if args.large else []
     for mesh_set, meshes in (("Table I", table1), ("hold-out", hold_out), ("large bunny", large)):
         for obj, sample, scales, vertices, faces in meshes:
             for scale in scales:
-                for walk, function in walks.items():
-                    scoring.winding_paths = function
-                    calls = _time_calls(lambda: scoring.score_mesh(vertices, faces, np.pi / scale), args.calls)
+                for walk, variant in walks.items():
+                    with variant():
+                        calls = _time_calls(lambda: scoring.score_mesh(vertices, faces, np.pi / scale), args.calls)
                     times.setdefault((mesh_set, scale, walk), []).append((obj, sample, len(vertices), calls))
-    scoring.winding_paths = winding.winding_paths
     first = first_call_seconds()
     rows = []
     print(f"score_mesh on the store's remeshes, {args.calls} timed calls per mesh after a warm-up "

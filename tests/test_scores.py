@@ -721,10 +721,12 @@ def _paths_of(vertices, faces, radius, compiled):
     vertices, faces, radius = scoring.check_inputs(vertices, faces, radius, "hops", "endpoints")
     surface = scoring._surface(vertices, faces)
     balls, _ = scoring._balls(surface.graph, vertices, surface.faces, radius, "hops", "vertices")
-    _, _, centres, covariances = ball_moments(balls, vertices, surface.curvature)
+    sizes, _, centres, covariances = ball_moments(balls, vertices, surface.curvature)
     twins, slots = winding.face_twins(surface.faces, len(vertices))
+    label = surface.components[1]
+    whole = sizes == np.bincount(label)[label]  # as score_mesh passes it: grouped walks where balls are whole
     return winding.winding_paths(vertices, surface.faces, twins, slots, balls, surface.graph.neighbours, centres,
-                                 principal_axes(covariances), compiled=compiled)
+                                 principal_axes(covariances), compiled=compiled, whole=whole if compiled else None)
 
 
 @pytest.mark.parametrize("mesh, radius, loops", [(lambda: ellipsoid(2), 0.6, False), (bumpy_sphere, 10.0, True),
@@ -740,23 +742,38 @@ def test_compiled_walk_equals_the_numpy_walk(mesh, radius, loops, monkeypatch):
     nearest = winding._nearest_crossing_faces
     monkeypatch.setattr(winding, "_nearest_crossing_faces", lambda centre, *a, **k: stalls.append(len(centre))
                         or nearest(centre, *a, **k))
+    grouped = []
+    groups = winding.walk_groups
+    monkeypatch.setattr(winding, "walk_groups", lambda *a: grouped.append(int((groups(*a) >= 0).sum()))
+                        or groups(*a))
     compiled, reference = _paths_of(vertices, faces, radius, True), _paths_of(vertices, faces, radius, False)
     for name in reference.__dataclass_fields__:
         a, b = getattr(reference, name), getattr(compiled, name)
         assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes(), name
     assert reference.closed.any() == loops  # closed loops are compared where the case has them
+    if radius >= 3.0:  # every ball is the whole object: the walks were replayed from traced pieces
+        assert grouped and grouped[0] > 0.9 * len(vertices)
     if radius == 10.0:
         assert stalls and stalls[0] == stalls[1] > 0  # both walks stalled on the same centres
 
 
-def test_compiled_walk_equals_the_numpy_walk_on_open_and_inconsistent_meshes():
+@pytest.mark.parametrize("radius", [1.0, 10.0], ids=["part", "whole"])
+def test_compiled_walk_equals_the_numpy_walk_on_open_and_inconsistent_meshes(radius, monkeypatch):
+    """Chains that end at holes and at inconsistently oriented edges; at radius 10 every ball
+    is its whole component, so the compiled walk replays the pieces it traced once per plane."""
     vertices, faces = torus(16, 8)
     open_faces = faces[np.arange(len(faces)) % 7 != 0]            # holes: chains end at boundaries
     flipped = faces.copy()
     flipped[::5] = flipped[::5, ::-1]                              # inconsistently oriented edges
+    grouped = []
+    groups = winding.walk_groups
+    monkeypatch.setattr(winding, "walk_groups", lambda *a: grouped.append(int((groups(*a) >= 0).sum()))
+                        or groups(*a))
     for f in (open_faces, flipped):
         kept = np.unique(f)
-        compiled, reference = _paths_of(vertices, f, 1.0, True), _paths_of(vertices, f, 1.0, False)
+        compiled, reference = _paths_of(vertices, f, radius, True), _paths_of(vertices, f, radius, False)
         for name in reference.__dataclass_fields__:
             assert getattr(reference, name).tobytes() == getattr(compiled, name).tobytes(), name
         assert len(kept) and len(reference.vertex)
+        assert (~reference.closed).any()  # open chains were compared
+    assert (min(grouped) > 100) if radius == 10.0 else (max(grouped) == 0)

@@ -406,8 +406,10 @@ def score_mesh(vertices, faces, radius, geodesic: str = "hops", winding: str = "
     sizes, sphere, centres, axes_cov = ball_moments(balls, vertices, curvature)
     axes = principal_axes(axes_cov)
     frames = plane_frames(axes)
+    label = surface.components[1]
+    whole = sizes == np.bincount(label)[label]  # balls that are their centre's whole component
     paths, edge_faces, inconsistent = _paths(vertices, faces, balls, graph, centres, axes, surface.edge_faces,
-                                             frames)
+                                             frames, whole)
     chosen = paths.endpoints if winding == "endpoints" else paths.swept
     final, non_separating, parity = _ranked_winding(chosen, paths, surface, edge_faces, ranking, min_ring_edges)
     margins = rankings.SlipMargins(vertices, graph.edges, surface.components[1], centres, axes, paths, non_separating,
@@ -479,19 +481,21 @@ def _surface(vertices: np.ndarray, faces: np.ndarray) -> _Surface:
                     normals=normals, concave=concave, edge_faces=edge_faces)
 
 
-def _paths(vertices, faces, balls, graph, centres, axes, edge_faces, frames):
+def _paths(vertices, faces, balls, graph, centres, axes, edge_faces, frames, whole):
     """The winding paths of every ball, with the mesh's edge-face counts.
 
     vertices : (n, 3) float64 ; faces : (m, 3) int64 ; centres, axes : (n, 3) float64 ;
     edge_faces : (e,) int64, the number of faces on each unique edge ; frames : the
-    planes' (e1, e2), two (n, 3) float64 (``plane_frames``).
+    planes' (e1, e2), two (n, 3) float64 (``plane_frames``) ; whole : (n,) bool, the balls
+    that are their centre's whole component.
     Returns the :class:`~geocage.scores.winding.WindingPaths`, ``edge_faces`` and the
     count of inconsistently oriented edges (int).
     """
     n = len(vertices)
     twins, slots = face_twins(faces, n)
     inconsistent = int((edge_faces == 2).sum() - (twins >= 0).sum() // 2)
-    paths = winding_paths(vertices, faces, twins, slots, balls, graph.neighbours, centres, axes, frames=frames)
+    paths = winding_paths(vertices, faces, twins, slots, balls, graph.neighbours, centres, axes, frames=frames,
+                          whole=whole)
     return paths, edge_faces, inconsistent
 
 

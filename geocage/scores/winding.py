@@ -254,15 +254,43 @@ def seed_faces(balls, faces, neighbours, vertices, planes) -> np.ndarray:
     return seed
 
 
-def walk_chains(seed, edges: "_SeedEdges", faces, twins, slots, balls, planes) -> tuple["_Walk", np.ndarray]:
+def walk_chains(seed, edges: "_SeedEdges", faces, twins, slots, balls, planes,
+                whole=None) -> tuple["_Walk", np.ndarray]:
     """:func:`walk_chains_numpy` in a compiled loop, one centre at a time: the same rows
-    (in another order, which nothing downstream depends on) and the same ``closed``."""
+    (in another order, which nothing downstream depends on) and the same ``closed``.
+    ``whole`` (n,) bool: the balls that are their centre's whole component, if known; those
+    that share a plane bit for bit trace each piece of it once (:func:`walk_groups`)."""
     twin_code = np.where(twins >= 0, twins * 3 + slots, -1).ravel()
+    group = walk_groups(planes, whole, seed) if whole is not None else np.full(len(seed), -1, dtype=np.int64)
     ints, heights, closed = winding_kernels.walk_kernel(
         seed, edges.p, edges.k, edges.u, edges.w, edges.d_u, edges.d_w, np.ascontiguousarray(faces.ravel()),
-        twin_code, *_plane_arrays(planes), *_ball_arrays(balls))
+        twin_code, *_plane_arrays(planes), *_ball_arrays(balls), group)
     return _Walk(who=ints[0], forward=ints[1], u=ints[2], w=ints[3], d_u=heights[0], d_w=heights[1],
                  step=ints[4]), closed
+
+
+def walk_groups(planes, whole: np.ndarray, seed: np.ndarray) -> np.ndarray:
+    """Groups of centres whose walks cut the same pieces: balls that are their centre's whole
+    component (``whole``, (n,) bool) with a seed face and the same plane, bit for bit (as at
+    scale 1, where every ball is the object). (n,) int64 group numbers, the largest group
+    first, for the winding_kernels.PIECE_GROUPS largest groups of two or more; -1 elsewhere."""
+    group = np.full(len(seed), -1, dtype=np.int64)
+    who = np.nonzero(whole & (seed >= 0))[0]
+    if len(who) < 2:
+        return group
+    bits = [np.ascontiguousarray(a[who]).view(np.uint64) for a in (planes.ax, planes.ay, planes.az, planes.offset)]
+    order = np.lexsort(bits[::-1])
+    key = np.stack([b[order] for b in bits], axis=1)
+    new = np.concatenate([[True], (key[1:] != key[:-1]).any(axis=1)])
+    inverse = np.empty(len(who), dtype=np.int64)
+    inverse[order] = np.cumsum(new) - 1
+    counts = np.bincount(inverse)
+    largest = np.lexsort((np.arange(len(counts)), -counts))[:winding_kernels.PIECE_GROUPS]
+    largest = largest[counts[largest] >= 2]
+    number = np.full(len(counts), -1, dtype=np.int64)
+    number[largest] = np.arange(len(largest))
+    group[who] = number[inverse]
+    return group
 
 
 def seed_faces_numpy(balls, faces, neighbours, vertices, planes) -> np.ndarray:
@@ -448,7 +476,7 @@ class _Crossings(NamedTuple):
 
 
 def winding_paths(vertices, faces, twins, slots, balls, neighbours, centres, axes, compiled: bool = True,
-                  frames=None):
+                  frames=None, whole=None):
     """Walk every centre's winding path from its seed face along the plane, both ways.
 
     Two walkers per centre (forward across entry edges, backward across exit edges) only
@@ -456,14 +484,16 @@ def winding_paths(vertices, faces, twins, slots, balls, neighbours, centres, axe
     ``compiled=False`` the numpy reference, every walker one face per numpy step); the
     crossing points, turns and path vertices are computed afterwards in one numpy pass.
     Both give the same bytes. ``frames``: :func:`plane_frames` of ``axes``, if already
-    known (the numpy reference computes its own). Returns a :class:`WindingPaths`.
+    known (the numpy reference computes its own); ``whole``: (n,) bool, the balls that are
+    their centre's whole component, if known (the compiled walk then traces each piece of a
+    plane they share once). Returns a :class:`WindingPaths`.
     """
     n = len(vertices)
     planes = _Planes(vertices, centres, axes)
     seeding, walking = (seed_faces, walk_chains) if compiled else (seed_faces_numpy, walk_chains_numpy)
     seed = seeding(balls, faces, neighbours, vertices, planes)
     edges = _seed_edges(seed, faces, planes)
-    walk, closed = walking(seed, edges, faces, twins, slots, balls, planes)
+    walk, closed = walking(seed, edges, faces, twins, slots, balls, planes, *([whole] if compiled else []))
     if compiled:
         frames = plane_frames(axes) if frames is None else frames
         e1, e2 = frames

@@ -23,6 +23,7 @@ import numba
 import numpy as np
 
 STALLED = -2  # seed of a centre whose descent stalled (winding.py finds its seed another way)
+PIECE_GROUPS = 8  # groups of centres that share their traced pieces (winding.walk_groups: the largest)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -100,19 +101,26 @@ def seed_kernel(x, y, z, ax, ay, az, offset, neighbours, faces, around_first, ar
 
 @numba.njit(cache=True, nogil=True)
 def walk_kernel(seed, p, k, u, w, d_u, d_w, face_flat, twin_code, x, y, z, ax, ay, az, offset,
-                node_map, words, cluster_of, bit_of):  # pragma: no cover - compiled
+                node_map, words, cluster_of, bit_of, group):  # pragma: no cover - compiled
     """Walk both ways from every seed face until each chain ends or its walkers meet
     (``winding.walk_chains_numpy``, one centre at a time).
 
     seed : (n,) int64 ; p : (s,) int64, centres with a seed ; k, u, w, d_u, d_w : (2 s,) the
     seeds' exit edges then their entry edges (winding._SeedEdges) ; face_flat : (3 m,) int64 ;
-    twin_code : (3 m,) int64, 3 * twin face + slot of the reversed edge there, -1 for none.
+    twin_code : (3 m,) int64, 3 * twin face + slot of the reversed edge there, -1 for none ;
+    group : (n,) int64, centres whose balls are their whole component and whose planes are
+    bit for bit the same share a group number in [0, PIECE_GROUPS), -1 for the others.
     Returns the walk's rows, ints (5, r) int64 [who, forward, u, w, step] and heights (2, r)
     float64 [d_u, d_w], in walker order, then step order; and closed (n,) bool.
+
+    Centres of a group cut the same pieces of their component with the same plane: each piece
+    is traced once (:func:`_pieces`) and a centre whose seed lies on it gets the rows its two
+    walkers would find, by stepping along the traced piece (:func:`_replay`).
     """
     closed = np.zeros(len(seed), dtype=np.bool_)
+    pieces = _pieces(seed, p, k, u, w, d_u, d_w, face_flat, twin_code, x, y, z, ax, ay, az, offset, group)
     arrays = (seed, p, k, u, w, d_u, d_w, face_flat, twin_code, x, y, z, ax, ay, az, offset, node_map, words,
-              cluster_of, bit_of)
+              cluster_of, bit_of, group) + pieces
     # twice: first counting the rows, then filling arrays of that size
     count = _walk_centres(np.empty((5, 0), dtype=np.int64), np.empty((2, 0)), closed, False, *arrays)
     ints, heights = np.empty((5, count), dtype=np.int64), np.empty((2, count))
@@ -121,10 +129,156 @@ def walk_kernel(seed, p, k, u, w, d_u, d_w, face_flat, twin_code, x, y, z, ax, a
 
 
 @numba.njit(cache=True, nogil=True)
+def _trace(face, slot, e_u, e_w, h_u, h_w, stop_face, face_flat, twin_code, x, y, z, ax, ay, az, offset, c,
+           out_face, out_edge, out_height):  # pragma: no cover - compiled
+    """Follow the plane of centre c from ``face`` across the edge in ``slot`` (ends e_u, e_w,
+    heights h_u, h_w) face by face, as a walker of a whole-component ball does (the same
+    steps as :func:`_walk_centres`, no membership test): out_face[t] is the t-th face
+    entered, out_edge[t] (ends) and out_height[t] its next crossing edge as the walker
+    holds it. Stops before entering ``stop_face`` or at an edge without a twin. Returns the
+    number of faces entered, whether it came back to ``stop_face``, and False if the buffers
+    overflowed (a face entered twice: not a simple loop)."""
+    n = 0
+    while True:
+        code = twin_code[face * 3 + slot]
+        if code < 0:
+            return n, False, True
+        nxt = code // 3
+        if nxt == stop_face:
+            return n, True, True
+        if n == len(out_face):
+            return n, False, False
+        j = code % 3
+        third = face_flat[code - j + (j + 2) % 3]
+        d_t = _height(x, y, z, ax, ay, az, offset, c, third)
+        face = nxt
+        if (d_t >= 0.0) == (h_w >= 0.0):
+            slot = (j + 1) % 3
+            e_w, h_w = third, d_t
+        else:
+            slot = (j + 2) % 3
+            e_u, h_u = third, d_t
+        out_face[n] = face
+        out_edge[n, 0], out_edge[n, 1] = e_u, e_w
+        out_height[n, 0], out_height[n, 1] = h_u, h_w
+        n += 1
+
+
+@numba.njit(cache=True, nogil=True)
+def _pieces(seed, p, k, u, w, d_u, d_w, face_flat, twin_code, x, y, z, ax, ay, az, offset,
+            group):  # pragma: no cover - compiled
+    """Trace every piece of plane and surface that a grouped centre's seed lies on, once per
+    group. Piece q's faces in walking order are positions 0..length[q] - 1; its crossing
+    edge j (rows start[q] + j of ``edge``, ends on the plane's positive then negative side,
+    and of ``height``) is the exit edge of face j (across which the backward walker leaves
+    it), and edge ``length[q]`` the last face's entry edge. Returns piece (PIECE_GROUPS, m)
+    and position (PIECE_GROUPS, m) of each face (-1: none), start, length (P,) int64,
+    loop (P,) bool, edge (E, 2) int64 and height (E, 2) float64."""
+    m, s = len(twin_code) // 3, len(p)
+    piece = np.full((PIECE_GROUPS, m), -1, dtype=np.int64)
+    position = np.full((PIECE_GROUPS, m), -1, dtype=np.int64)
+    start = np.zeros(PIECE_GROUPS * m + 1, dtype=np.int64)
+    length = np.zeros(PIECE_GROUPS * m, dtype=np.int64)
+    loop = np.zeros(PIECE_GROUPS * m, dtype=np.bool_)
+    edge = np.empty((PIECE_GROUPS * (2 * m + 1), 2), dtype=np.int64)
+    height = np.empty((PIECE_GROUPS * (2 * m + 1), 2))
+    ahead_face, behind_face = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64)
+    ahead_edge, behind_edge = np.empty((m, 2), dtype=np.int64), np.empty((m, 2), dtype=np.int64)
+    ahead_height, behind_height = np.empty((m, 2)), np.empty((m, 2))
+    n_pieces, used = 0, 0
+    for i in range(s):
+        c = p[i]
+        g, f0 = group[c], seed[c]
+        if g < 0 or position[g, f0] >= 0:
+            continue
+        arrays = (face_flat, twin_code, x, y, z, ax, ay, az, offset, c)
+        back, fore = i, i + s
+        a, closes, fits = _trace(f0, k[fore], u[fore], w[fore], d_u[fore], d_w[fore], f0, *arrays,
+                                 ahead_face, ahead_edge, ahead_height)
+        b = 0
+        if fits and not closes:
+            b, _, fits = _trace(f0, k[back], u[back], w[back], d_u[back], d_w[back], f0, *arrays,
+                                behind_face, behind_edge, behind_height)
+        if not fits:
+            continue  # not a simple piece: its centres are walked
+        size = a + b + 1
+        q = n_pieces
+        n_pieces += 1
+        start[q], length[q], loop[q] = used, size, closes
+        # faces: behind (farthest first), the seed, ahead; edges: each face's exit edge, then the last's entry
+        for t in range(b):
+            j = b - 1 - t
+            piece[g, behind_face[j]], position[g, behind_face[j]] = q, t
+            edge[used + t, 0], edge[used + t, 1] = behind_edge[j, 0], behind_edge[j, 1]
+            height[used + t, 0], height[used + t, 1] = behind_height[j, 0], behind_height[j, 1]
+        piece[g, f0], position[g, f0] = q, b
+        edge[used + b, 0], edge[used + b, 1] = u[back], w[back]
+        height[used + b, 0], height[used + b, 1] = d_u[back], d_w[back]
+        # the forward walker holds its edges negative end first: an entry edge is the next face's exit edge
+        edge[used + b + 1, 0], edge[used + b + 1, 1] = w[fore], u[fore]
+        height[used + b + 1, 0], height[used + b + 1, 1] = d_w[fore], d_u[fore]
+        for t in range(a):
+            f = ahead_face[t]
+            piece[g, f], position[g, f] = q, b + 1 + t
+            edge[used + b + 2 + t, 0], edge[used + b + 2 + t, 1] = ahead_edge[t, 1], ahead_edge[t, 0]
+            height[used + b + 2 + t, 0], height[used + b + 2 + t, 1] = ahead_height[t, 1], ahead_height[t, 0]
+        used += size + 1
+    return piece, position, start, length, loop, edge, height
+
+
+@numba.njit(cache=True, nogil=True)
+def _replay(c, at, size, loops, edge, height, ints, heights, count, store):  # pragma: no cover - compiled
+    """The rows the two walkers of centre c find from the face at position ``at`` of a traced
+    piece (``size`` faces, a loop or not; its edges and heights from row 0 of ``edge`` and
+    ``height``), stepping and meeting exactly as in :func:`_walk_centres`, positions standing
+    for faces. Writes them at row ``count`` if ``store``; returns the new row count and
+    whether the path closed."""
+    back, fore = at, at
+    active_back, active_fore = True, True
+    step, closes = 0, False
+    next_back, next_fore = -1, -1
+    while active_back or active_fore:
+        if active_back:
+            next_back = (back - 1) % size if loops else back - 1
+        if active_fore:
+            next_fore = (fore + 1) % size if loops else (fore + 1 if fore + 1 < size else -1)
+        wanted_forward = next_fore if active_fore else -1
+        meet_back = active_back and (next_back == fore or next_back == wanted_forward)
+        meet_fore = active_fore and next_fore == back
+        if active_back:
+            if next_back < 0 or meet_back:
+                closes = closes or next_back >= 0
+                active_back = False
+            else:
+                back = next_back
+                if store:  # the face's exit edge, positive end first
+                    ints[0, count], ints[1, count], ints[4, count] = c, 0, step
+                    ints[2, count], ints[3, count] = edge[back, 0], edge[back, 1]
+                    heights[0, count], heights[1, count] = height[back, 0], height[back, 1]
+                count += 1
+        if active_fore:
+            if next_fore < 0 or meet_fore:
+                closes = closes or next_fore >= 0
+                active_fore = False
+            else:
+                fore = next_fore
+                j = (fore + 1) % size if loops else fore + 1
+                if store:  # the face's entry edge, negative end first
+                    ints[0, count], ints[1, count], ints[4, count] = c, 1, step
+                    ints[2, count], ints[3, count] = edge[j, 1], edge[j, 0]
+                    heights[0, count], heights[1, count] = height[j, 1], height[j, 0]
+                count += 1
+        step += 1
+    return count, closes
+
+
+@numba.njit(cache=True, nogil=True)
 def _walk_centres(ints, heights, closed, store, seed, p, k, u, w, d_u, d_w, face_flat, twin_code,
-                  x, y, z, ax, ay, az, offset, node_map, words, cluster_of, bit_of):  # pragma: no cover - compiled
-    """Walk every centre; write its rows into ``ints`` and ``heights`` if ``store``, and whether
-    its path closes into ``closed``. Returns the number of rows."""
+                  x, y, z, ax, ay, az, offset, node_map, words, cluster_of, bit_of, group,
+                  piece, position, start, length, piece_loop, edge, height):  # pragma: no cover - compiled
+    """Walk every centre (or replay its traced piece, see :func:`walk_kernel`); write its rows
+    into ``ints`` and ``heights`` if ``store``, and whether its path closes into ``closed``.
+    Returns the number of rows."""
     s, count = len(p), 0
     r_who, r_forward, r_u, r_w, r_step = ints[0], ints[1], ints[2], ints[3], ints[4]
     r_du, r_dw = heights[0], heights[1]
@@ -140,6 +294,12 @@ def _walk_centres(ints, heights, closed, store, seed, p, k, u, w, d_u, d_w, face
     meet = np.empty(2, dtype=np.bool_)
     for i in range(s):
         c = p[i]
+        g = group[c]
+        if g >= 0 and position[g, seed[c]] >= 0:
+            q = piece[g, seed[c]]
+            count, closed[c] = _replay(c, position[g, seed[c]], length[q], piece_loop[q], edge[start[q]:],
+                                       height[start[q]:], ints, heights, count, store)
+            continue
         for direction in range(2):  # 0: backward, across exit edges (row i); 1: forward (row s + i)
             row = i + direction * s
             face[direction], slot[direction] = seed[c], k[row]
