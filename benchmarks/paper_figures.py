@@ -49,6 +49,15 @@ def scored(vertices, faces, settings: dict, scale: float, cage: str, top: int = 
     return values, [result.ball(int(p)) for p in best]
 
 
+def stored_mesh(store: Store, task):
+    """The mesh.ply of ``task`` in the store, or an exit naming the missing file and the command."""
+    path = store.path(task.stage, task.key) / "mesh.ply"
+    if not path.is_file():
+        raise SystemExit(f"{path} is missing ({task.name} is not in the store {store.root}); run "
+                         f"python pipeline.py --until {task.stage} --store {store.root}, or pass --store")
+    return read_ply(path)
+
+
 def placement_picture(rrd: Path, tasks, store: Store, entities: list[str], grasp: str, up: str, png: Path):
     """The placement tab of ``grasp`` in Rerun's viewer, cropped to its 3-D view; (h, w, 3) uint8."""
     from PIL import Image
@@ -75,7 +84,7 @@ def fig8_rows(params, tasks, store: Store, reports: Path, scratch: Path) -> list
     rows = []
     for obj, scale, cage in FIG8_ROWS:
         remesh = next(t for t in tasks if t.stage == "remesh" and t.label["object"] == obj and t.label["sample"] == 1)
-        vertices, faces = read_ply(store.path("remesh", remesh.key) / "mesh.ply")
+        vertices, faces = stored_mesh(store, remesh)
         mine = results[(results["object"] == obj) & (results["scale"] == scale) & (results["sample"] == 1)
                        & (results["cage"] == cage) & (results["rank"].isna() | (results["rank"] == 1))]
         centre = int(mine["sphere_vertex" if cage == "S2" else "circle_vertex"].iloc[0])
@@ -125,7 +134,7 @@ def main() -> None:
         for task, kind in ((load, "original"), (remesh, "noisy, sample 1")):
             if store.check(task.stage, task.key) is not None:
                 raise SystemExit(f"{task.name} is not in {args.store}: run the pipeline first")
-            vertices, faces = read_ply(store.path(task.stage, task.key) / "mesh.ply")
+            vertices, faces = stored_mesh(store, task)
             values, balls = scored(vertices, faces, settings, args.scale, cage)
             name = "S" if cage == "S2" else "W"
             panels.append({"vertices": vertices, "faces": faces, "values": values, "balls": balls,
