@@ -58,15 +58,16 @@ def stored_mesh(store: Store, task):
     return read_ply(path)
 
 
-def placement_picture(rrd: Path, tasks, store: Store, entities: list[str], grasp: str, up: str, png: Path):
-    """The placement tab of ``grasp`` in Rerun's viewer, cropped to its 3-D view; (h, w, 3) uint8."""
+def placement_picture(rrd: Path, tasks, store: Store, obj: str, entities: list[str], grasp: str, up: str, png: Path):
+    """The placement tab of object ``obj``'s ``grasp`` in Rerun's viewer, cropped to its 3-D view;
+    (h, w, 3) uint8."""
     from PIL import Image
 
     from geocage.reporting import blueprint, recording
     from geocage.workflow.view import grasp_record
 
     layout = blueprint.object_blueprint(entities, grasp=grasp, up=up, tab="placement", play="end", panels=False,
-                                        grasp_record=grasp_record(tasks, store, grasp))
+                                        grasp_record=grasp_record(tasks, store, grasp, obj))
     image = np.asarray(Image.open(blueprint.screenshot(rrd, png, layout, recording.APPLICATION_ID, size=(560, 480),
                                                        only=blueprint.shown_prefixes(1, grasp))))
     height, width = image.shape[:2]
@@ -94,7 +95,7 @@ def fig8_rows(params, tasks, store: Store, reports: Path, scratch: Path) -> list
         for hand in getattr(params.hands, cage):
             row = mine[mine["hand"] == hand]
             grasp = f"verify/k01/s{scale:g}/{hand}/{cage}"
-            picture = placement_picture(reports / "recordings" / f"{obj}.rrd", tasks, store, entities, grasp, up,
+            picture = placement_picture(reports / "recordings" / f"{obj}.rrd", tasks, store, obj, entities, grasp, up,
                                         scratch / f"{obj}_{scale:g}_{hand}_{cage}.png")
             cells.append((hand, picture, bool(row["passed"].iloc[0]) if len(row) else None))
             print(f"  {obj} scale {scale:g} {cage} {hand}: {'passed' if cells[-1][2] else 'failed'}", flush=True)

@@ -60,7 +60,7 @@ def shots_of(obj: str, tasks, params, store: Path, results: pd.DataFrame) -> lis
         grasp = row["entity"]
         label = f"{row['hand']} {row['cage']} at scale {row['scale']:g}, sample {int(row['sample'])} ({verdict})"
         common = {"entities": entities, "up": up, "grasp": grasp, "sample": int(row["sample"]),
-                  "grasp_record": grasp_record(tasks, store, grasp)}
+                  "grasp_record": grasp_record(tasks, store, grasp, obj)}
         shots += [(f"{obj}_placement_{verdict}.png", f"placement of the {label}: the hand closed by autoclose on "
                    "the original, the chosen ball's vertices red", {**common, "tab": "placement", "play": "end"}),
                   (f"{obj}_grasp_{verdict}_start.png", f"shake test of the {label}, step 0, over its plots",

@@ -156,7 +156,7 @@ def _placement_picture(rrd, params, store, png):
 
     grasp = "verify/k01/s1/anthropomorphic/S2"
     layout = blueprint.object_blueprint(_task_entities(params), grasp=grasp, tab="placement", play="end", panels=False,
-                                        grasp_record=grasp_record(params, store, grasp))
+                                        grasp_record=grasp_record(params, store, grasp, "cup"))
     image = np.asarray(Image.open(blueprint.screenshot(rrd, png, layout, recording.APPLICATION_ID, size=(800, 600))))
     height = image.shape[0]
     return image[int(0.1 * height):int(0.97 * height)]  # the placement view: below the tab bar, above the time bar
@@ -235,3 +235,41 @@ def test_pose_every_keeps_every_kth_pose_and_the_verdict(cup_run, tmp_path):
     assert every == tenth
     states = every["steps"] + 1  # the start and each simulated step
     assert rows_1 == states and rows_10 == len(set(range(0, states, 10)) | {states - 1}) < states
+
+
+def test_grasp_record_is_the_objects_own_and_the_eye_looks_past_the_object(tmp_path):
+    """Every object has a ``verify/k01/s4/schunk_sdh/S2``: the record (and so the placement eye)
+    is the named object's, with its original's vertices; the eye takes the side along its
+    direction where fewer of them stand between it and the ball."""
+    import json
+    from types import SimpleNamespace
+
+    import trimesh
+
+    from geocage.mesh.io import write_ply
+    from geocage.reporting import blueprint
+    from geocage.workflow.cache import Store
+    from geocage.workflow.view import grasp_record
+
+    store, tasks = Store(tmp_path), []
+    for i, obj in enumerate(["pony", "cup"]):
+        load = SimpleNamespace(stage="load", key=f"load{i}", inputs={})
+        synthesize = SimpleNamespace(stage="synthesize", key=f"synth{i}", inputs={"original": load})
+        tasks.append(SimpleNamespace(stage="verify", key=f"verify{i}", inputs={"grasp": synthesize},
+                                     label={"object": obj, "sample": 1, "scale": 4.0, "hand": "schunk_sdh",
+                                            "cage": "S2"}))
+        store.path("synthesize", synthesize.key).mkdir(parents=True)
+        (store.path("synthesize", synthesize.key) / "grasp.json").write_text(json.dumps(
+            {"object": obj, "cage": "S2", "point": [0.0, 0.0, 0.0], "normal": [1.0, 0.0, 0.0]}))
+        # a block of the object on the +y side of the ball (the default side of this normal and up)
+        block = trimesh.creation.box([0.4, 0.4, 0.4]).apply_translation([0.0, 0.9 if i else -0.9, 0.3])
+        store.path("load", load.key).mkdir(parents=True)
+        write_ply(store.path("load", load.key) / "mesh.ply", block.vertices, block.faces)
+    pony, cup = (grasp_record(tasks, store, "verify/k01/s4/schunk_sdh/S2", obj) for obj in ("pony", "cup"))
+    assert pony["object"] == "pony" and cup["object"] == "cup"
+    assert len(pony["original_vertices"]) == 8 and pony["original_vertices"][:, 1].max() < 0
+    # the default side is -y (normal x up): behind the pony's block, clear of the cup's
+    assert blueprint.placement_position(pony)[1] > 0.5 and blueprint.placement_position(cup)[1] < -0.5
+    del pony["original_vertices"]  # without the original: the default side
+    assert blueprint.placement_position(pony)[1] < -0.5
+    assert grasp_record(tasks, store, "verify/k01/s4/schunk_sdh/S2", "bunny") is None

@@ -49,12 +49,24 @@ def eye(up: str = "+z"):
 
 
 def placement_eye(grasp: dict, up: str = "+z"):
-    """An eye that sees the hand of a placement (a synthesize task's grasp.json) beside the
-    object rather than its back: for S1 along the cage's axis (the fingers close round it),
-    for S2 from the side of the ball's normal, a little above; far enough for the hand's
-    fingers (``finger_length``, in object units by ``metres_per_unit``)."""
+    """The placement view's eye controls: the eye of :func:`placement_position`, looking at
+    the grasp's point, ``up`` up."""
     import rerun.blueprint as rrb
 
+    position = placement_position(grasp, up)
+    return rrb.EyeControls3D(position=position.tolist(), look_target=list(map(float, grasp["point"])),
+                             eye_up=list(UP_AXES[up]))
+
+
+def placement_position(grasp: dict, up: str = "+z") -> np.ndarray:
+    """Where an eye sees the hand of a placement (a synthesize task's grasp.json) beside the
+    object rather than its back: for S1 along the cage's axis (the fingers close round it),
+    for S2 from the side of the ball's normal, a little above; far enough for the hand's
+    fingers (``finger_length``, in object units by ``metres_per_unit``). Of the two sides
+    along that direction, not one from below (when the other is not), the one where fewer of
+    the original's vertices
+    (``original_vertices``, (k, 3), if the record has them: :func:`geocage.workflow.view.grasp_record`)
+    stand between the eye and the ball; on a tie, the first. Returns (3,) float64, object units."""
     up_vector = np.asarray(UP_AXES[up], dtype=np.float64)
     point, normal = np.asarray(grasp["point"], dtype=np.float64), np.asarray(grasp["normal"], dtype=np.float64)
     if grasp.get("cage") == "S1" and "axis" in grasp:
@@ -63,11 +75,31 @@ def placement_eye(grasp: dict, up: str = "+z"):
         direction = np.cross(normal, up_vector)
         if np.linalg.norm(direction) < 1e-6:  # the normal along up: any side
             direction = np.cross(normal, np.roll(up_vector, 1))
-    direction = direction / np.linalg.norm(direction) + 0.35 * up_vector
-    direction /= np.linalg.norm(direction)
     reach = float(grasp.get("finger_length", 0.155)) / float(grasp.get("metres_per_unit", 1.0))
-    position = point + (1.0 + 1.8 * reach) * direction
-    return rrb.EyeControls3D(position=position.tolist(), look_target=point.tolist(), eye_up=up_vector.tolist())
+    distance = 1.0 + 1.8 * reach
+    sides = []
+    for sign in (1.0, -1.0):
+        side = sign * direction / np.linalg.norm(direction) + 0.35 * up_vector
+        sides.append(side / np.linalg.norm(side))
+    above = [side for side in sides if side @ up_vector > -0.1]  # not from under the object (a table's view)
+    sides = above or sides
+    if grasp.get("original_vertices") is not None and len(sides) == 2:
+        blocking = [occluders(np.asarray(grasp["original_vertices"], dtype=np.float64), point, side, distance)
+                    for side in sides]
+        sides = [sides[int(blocking[1] < blocking[0])]]
+    return point + distance * sides[0]
+
+
+def occluders(vertices: np.ndarray, point: np.ndarray, direction: np.ndarray, distance: float,
+              near: float = 0.05, spread: float = 0.25) -> int:
+    """How many of ``vertices`` (k, 3) lie in the cone from ``point`` (3,) towards an eye at
+    ``point + distance * direction`` (unit (3,)): farther than ``near`` from the point along
+    the line, nearer than the eye, and within ``spread`` times that depth of the line (with
+    ``near`` added, the ball's own neighbourhood). Object units."""
+    offset = vertices - point
+    depth = offset @ direction
+    lateral = np.linalg.norm(offset - depth[:, None] * direction, axis=1)
+    return int(((depth > near) & (depth < distance) & (lateral < near + spread * depth)).sum())
 
 
 def default_grasp(entities: list[str]) -> str | None:

@@ -95,7 +95,7 @@ def merge_object_recordings(tasks: list[Task], store: Store, out_dir: Path, expe
         target = out_dir / f"{obj}.rrd"
         # the merged file is remade only when the set of task recordings changed
         sources = target.with_name(f".{obj}.rrd.sources")
-        listing = canonical_json([experiment, "recording id", obj, "layout 4"]
+        listing = canonical_json([experiment, "recording id", obj, "layout 5"]
                                  + [str(p.parent.relative_to(store.root)) for p in paths])
         if target.is_file() and sources.is_file() and sources.read_text() == listing:
             return target
@@ -112,7 +112,7 @@ def merge_object_recordings(tasks: list[Task], store: Store, out_dir: Path, expe
                 return None
         if obj in entities and not reused:
             try:
-                record = grasp_record(tasks, store, blueprint.default_grasp(entities[obj]) or "")
+                record = grasp_record(tasks, store, blueprint.default_grasp(entities[obj]) or "", obj)
                 layout = blueprint.object_blueprint(entities[obj], up=ups.get(obj, "+z"), grasp_record=record)
                 blueprint.attach_blueprint(target, layout, recording.APPLICATION_ID)
             except (RuntimeError, OSError, subprocess.SubprocessError) as exc:

@@ -21,10 +21,12 @@ from geocage.workflow.graph import build_graph
 from geocage.workflow.selection import parse_where, select
 
 
-def grasp_record(source, store, entity: str) -> dict | None:
-    """The grasp.json of the synthesize task behind the verify entity ``entity``
-    (``verify/k01/s4/schunk_sdh/S2``), or None when it is not in the store. ``source``: the
-    task graph (a list of tasks) or a params file."""
+def grasp_record(source, store, entity: str, obj: str) -> dict | None:
+    """The grasp.json of the synthesize task behind object ``obj``'s verify entity ``entity``
+    (``verify/k01/s4/schunk_sdh/S2``: the same for every object, hence ``obj``), or None when
+    it is not in the store, with the vertices of the object's original mesh as
+    ``original_vertices`` ((k, 3) float64, where the store has it). ``source``: the task graph
+    (a list of tasks) or a params file."""
     import json
 
     from geocage.workflow.cache import Store
@@ -34,9 +36,20 @@ def grasp_record(source, store, entity: str) -> dict | None:
         source = build_graph(*load_params(Path(source)))
     store = store if isinstance(store, Store) else Store(Path(store))
     for task in source:
-        if task.stage == "verify" and task_entity(task.stage, task.label) == entity:
-            path = store.path("synthesize", task.inputs["grasp"].key) / "grasp.json"
-            return json.loads(path.read_text()) if path.is_file() else None
+        if (task.stage == "verify" and task.label.get("object") == obj
+                and task_entity(task.stage, task.label) == entity):
+            synthesize = task.inputs["grasp"]
+            path = store.path("synthesize", synthesize.key) / "grasp.json"
+            if not path.is_file():
+                return None
+            record = json.loads(path.read_text())
+            original = synthesize.inputs.get("original")
+            mesh = store.path("load", original.key) / "mesh.ply" if original is not None else None
+            if mesh is not None and mesh.is_file():  # for the placement eye's view past the object
+                from geocage.mesh.io import read_ply
+
+                record["original_vertices"] = read_ply(mesh)[0]
+            return record
     return None
 
 
@@ -67,7 +80,7 @@ def grasp_layout(params, base: Path, reports: Path, obj: str, where: str | None 
     entities = [task_entity(t.stage, t.label) for t in tasks if t.label.get("object") == obj]
     grasp = chosen[0] if where else None
     entity = task_entity("verify", grasp.label) if grasp else blueprint.default_grasp(entities)
-    record = grasp_record(tasks, store, entity) if store is not None and entity else None
+    record = grasp_record(tasks, store, entity, obj) if store is not None and entity else None
     layout = blueprint.object_blueprint(entities, sample=grasp.label["sample"] if grasp else 1,
                                         up=params.objects[obj].up, tab=tab, grasp=entity, grasp_record=record)
     return rrd, layout, grasp
