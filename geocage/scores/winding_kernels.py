@@ -42,6 +42,31 @@ def _height(x, y, z, ax, ay, az, offset, p, v):  # pragma: no cover - compiled
     return x[v] * ax[p] + y[v] * ay[p] + z[v] * az[p] - offset[p]
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _third(code, face_flat):  # pragma: no cover - compiled
+    """The slot j of the crossed edge in the face across it (``code`` = 3 * face + j) and that
+    face's third vertex."""
+    j = code % 3
+    return j, face_flat[code - j + (j + 2) % 3]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _next_edge(j, third, d_t, e_u, e_w, h_u, h_w):  # pragma: no cover - compiled
+    """A walker's next crossing edge after it crossed edge (e_u, e_w) (heights h_u, h_w) into the
+    face where that edge has slot j: (u, third) when the third vertex (height d_t) is on w's
+    side, else (third, w). Returns the new slot, ends and heights."""
+    if (d_t >= 0.0) == (h_w >= 0.0):
+        return (j + 1) % 3, e_u, third, h_u, d_t
+    return (j + 2) % 3, third, e_w, d_t, h_w
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _put_row(ints, heights, count, c, forward, step, e_u, e_w, h_u, h_w):  # pragma: no cover - compiled
+    """Row ``count`` of the walk: [who, forward, u, w, step] and [d_u, d_w]."""
+    ints[0, count], ints[1, count], ints[2, count], ints[3, count], ints[4, count] = c, forward, e_u, e_w, step
+    heights[0, count], heights[1, count] = h_u, h_w
+
+
 @numba.njit(cache=True, nogil=True)
 def seed_kernel(x, y, z, ax, ay, az, offset, neighbours, faces, around_first, around_face,
                 node_map, words, cluster_of, bit_of):  # pragma: no cover - compiled
@@ -148,16 +173,10 @@ def _trace(face, slot, e_u, e_w, h_u, h_w, stop_face, face_flat, twin_code, x, y
             return n, True, True
         if n == len(out_face):
             return n, False, False
-        j = code % 3
-        third = face_flat[code - j + (j + 2) % 3]
-        d_t = _height(x, y, z, ax, ay, az, offset, c, third)
+        j, third = _third(code, face_flat)
         face = nxt
-        if (d_t >= 0.0) == (h_w >= 0.0):
-            slot = (j + 1) % 3
-            e_w, h_w = third, d_t
-        else:
-            slot = (j + 2) % 3
-            e_u, h_u = third, d_t
+        slot, e_u, e_w, h_u, h_w = _next_edge(j, third, _height(x, y, z, ax, ay, az, offset, c, third),
+                                              e_u, e_w, h_u, h_w)
         out_face[n] = face
         out_edge[n, 0], out_edge[n, 1] = e_u, e_w
         out_height[n, 0], out_height[n, 1] = h_u, h_w
@@ -171,20 +190,22 @@ def _pieces(seed, p, k, u, w, d_u, d_w, face_flat, twin_code, x, y, z, ax, ay, a
     group. Piece q's faces in walking order are positions 0..length[q] - 1; its crossing
     edge j (rows start[q] + j of ``edge``, ends on the plane's positive then negative side,
     and of ``height``) is the exit edge of face j (across which the backward walker leaves
-    it), and edge ``length[q]`` the last face's entry edge. Returns piece (PIECE_GROUPS, m)
-    and position (PIECE_GROUPS, m) of each face (-1: none), start, length (P,) int64,
+    it), and edge ``length[q]`` the last face's entry edge. Returns piece (G, m) and
+    position (G, m) of each face (-1: none; G the groups in use), start, length (P,) int64,
     loop (P,) bool, edge (E, 2) int64 and height (E, 2) float64."""
     m, s = len(twin_code) // 3, len(p)
-    piece = np.full((PIECE_GROUPS, m), -1, dtype=np.int64)
-    position = np.full((PIECE_GROUPS, m), -1, dtype=np.int64)
-    start = np.zeros(PIECE_GROUPS * m + 1, dtype=np.int64)
-    length = np.zeros(PIECE_GROUPS * m, dtype=np.int64)
-    loop = np.zeros(PIECE_GROUPS * m, dtype=np.bool_)
-    edge = np.empty((PIECE_GROUPS * (2 * m + 1), 2), dtype=np.int64)
-    height = np.empty((PIECE_GROUPS * (2 * m + 1), 2))
-    ahead_face, behind_face = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64)
-    ahead_edge, behind_edge = np.empty((m, 2), dtype=np.int64), np.empty((m, 2), dtype=np.int64)
-    ahead_height, behind_height = np.empty((m, 2)), np.empty((m, 2))
+    groups = max(group.max(), -1) + 1 if len(group) else 0  # the groups in use (none: tables of no rows)
+    piece = np.full((groups, m), -1, dtype=np.int64)
+    position = np.full((groups, m), -1, dtype=np.int64)
+    start = np.zeros(groups * m + 1, dtype=np.int64)
+    length = np.zeros(groups * m, dtype=np.int64)
+    loop = np.zeros(groups * m, dtype=np.bool_)
+    edge = np.empty((groups * (2 * m + 1), 2), dtype=np.int64)
+    height = np.empty((groups * (2 * m + 1), 2))
+    room = m if groups else 0  # the traces' buffers
+    ahead_face, behind_face = np.empty(room, dtype=np.int64), np.empty(room, dtype=np.int64)
+    ahead_edge, behind_edge = np.empty((room, 2), dtype=np.int64), np.empty((room, 2), dtype=np.int64)
+    ahead_height, behind_height = np.empty((room, 2)), np.empty((room, 2))
     n_pieces, used = 0, 0
     for i in range(s):
         c = p[i]
@@ -252,9 +273,8 @@ def _replay(c, at, size, loops, edge, height, ints, heights, count, store):  # p
             else:
                 back = next_back
                 if store:  # the face's exit edge, positive end first
-                    ints[0, count], ints[1, count], ints[4, count] = c, 0, step
-                    ints[2, count], ints[3, count] = edge[back, 0], edge[back, 1]
-                    heights[0, count], heights[1, count] = height[back, 0], height[back, 1]
+                    _put_row(ints, heights, count, c, 0, step, edge[back, 0], edge[back, 1], height[back, 0],
+                             height[back, 1])
                 count += 1
         if active_fore:
             if next_fore < 0 or meet_fore:
@@ -264,9 +284,7 @@ def _replay(c, at, size, loops, edge, height, ints, heights, count, store):  # p
                 fore = next_fore
                 j = (fore + 1) % size if loops else fore + 1
                 if store:  # the face's entry edge, negative end first
-                    ints[0, count], ints[1, count], ints[4, count] = c, 1, step
-                    ints[2, count], ints[3, count] = edge[j, 1], edge[j, 0]
-                    heights[0, count], heights[1, count] = height[j, 1], height[j, 0]
+                    _put_row(ints, heights, count, c, 1, step, edge[j, 1], edge[j, 0], height[j, 1], height[j, 0])
                 count += 1
         step += 1
     return count, closes
@@ -280,8 +298,6 @@ def _walk_centres(ints, heights, closed, store, seed, p, k, u, w, d_u, d_w, face
     into ``ints`` and ``heights`` if ``store``, and whether its path closes into ``closed``.
     Returns the number of rows."""
     s, count = len(p), 0
-    r_who, r_forward, r_u, r_w, r_step = ints[0], ints[1], ints[2], ints[3], ints[4]
-    r_du, r_dw = heights[0], heights[1]
     face = np.empty(2, dtype=np.int64)
     slot = np.empty(2, dtype=np.int64)
     end_u = np.empty(2, dtype=np.int64)
@@ -323,23 +339,17 @@ def _walk_centres(ints, heights, closed, store, seed, p, k, u, w, d_u, d_w, face
                     loop = loop or code[direction] >= 0
                     active[direction] = False
                     continue
-                j = code[direction] % 3
-                third = face_flat[code[direction] - j + (j + 2) % 3]
+                j, third = _third(code[direction], face_flat)
                 if not _inside(node_map, words, cluster_of, bit_of, c, third):
                     active[direction] = False
                     continue
-                d_t = _height(x, y, z, ax, ay, az, offset, c, third)
                 face[direction] = nxt[direction]
-                # the face's next crossing edge is (u, third) when third is on w's side, else (third, w)
-                if (d_t >= 0.0) == (h_w[direction] >= 0.0):
-                    slot[direction] = (j + 1) % 3
-                    end_w[direction], h_w[direction] = third, d_t
-                else:
-                    slot[direction] = (j + 2) % 3
-                    end_u[direction], h_u[direction] = third, d_t
+                slot[direction], end_u[direction], end_w[direction], h_u[direction], h_w[direction] = _next_edge(
+                    j, third, _height(x, y, z, ax, ay, az, offset, c, third), end_u[direction], end_w[direction],
+                    h_u[direction], h_w[direction])
                 if store:
-                    r_who[count], r_forward[count], r_u[count], r_w[count] = c, direction, end_u[direction], end_w[direction]
-                    r_du[count], r_dw[count], r_step[count] = h_u[direction], h_w[direction], step
+                    _put_row(ints, heights, count, c, direction, step, end_u[direction], end_w[direction],
+                             h_u[direction], h_w[direction])
                 count += 1
             step += 1
         closed[c] = loop
