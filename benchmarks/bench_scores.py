@@ -29,12 +29,15 @@ not tuned on (the objects of params/extra.yaml that are not Table I's, at scales
 remeshed to ``--large`` vertices at scale 8:
 per mesh and scale one warm-up and ``--calls`` timed calls, and per set and scale the median
 of the meshes' medians and the worst single call, for the compiled code and, in the same run
-and order, the numpy references it replaced (``numpy_references``: the walk, the hop balls'
-growth, the homology and the ring parities as numpy and scipy did them: the code before
-but for the edge sort shared within a call and face_twins' single sort), beside the figure
-recorded before the change (BEFORE_MS). The
-first compiled call in a fresh process, with numba's cache empty and with it filled, is
-timed separately. Writes benchmarks/results/bench_scores_absolute.csv. The remeshes must be
+after it, the numpy references it replaced (``numpy_references``: the walk, the hop balls'
+growth, the homology and the ring parities as numpy and scipy did them, the whole balls'
+moments and axes per centre: the code before but for the edge sort shared within a call and
+face_twins' single sort), beside the figure recorded before the change (BEFORE_MS). The
+process keeps the memory it frees, as the pipeline's workers do (geocage.workflow.memory);
+``--glibc-defaults`` times it as a plain script would run it, every call faulting its
+arrays' pages in afresh. The first compiled call in a fresh process, with numba's cache empty
+and with it filled, is timed separately. Writes benchmarks/results/bench_scores_absolute.csv
+(bench_scores_absolute_glibc.csv with ``--glibc-defaults``). The remeshes must be
 in the store: ``python pipeline.py --until remesh`` and the same with
 ``--params params/extra.yaml``.
 """
@@ -70,6 +73,7 @@ TARGET_LARGE_S = 2.0     # seconds, 20,000 vertices, s = 8
 RESULTS = ROOT / "benchmarks" / "results" / "bench_scores.csv"
 BASELINE = "25c28ba"  # the last commit with the paper's ranking only
 ABSOLUTE = ROOT / "benchmarks" / "results" / "bench_scores_absolute.csv"
+ABSOLUTE_GLIBC = ROOT / "benchmarks" / "results" / "bench_scores_absolute_glibc.csv"
 TARGET_MEDIAN_MS, TARGET_WORST_MS = 20.0, 40.0   # issue 39, per 1000-vertex mesh at every scale
 # Recorded before the compiled walk (issue 39: a quiet 2-core machine, hold-out remeshes of about
 # 1,000 vertices, five timed calls after a warm-up, scales 1, 4, 8): median and worst over all.
@@ -300,6 +304,9 @@ def _arguments(argv) -> argparse.Namespace:
     parser.add_argument("--store", default=str(ROOT / "data" / "derived"), help="artefact store with the remeshes")
     parser.add_argument("--samples", type=int, default=5, help="samples per object (absolute view)")
     parser.add_argument("--calls", type=int, default=5, help="timed calls per mesh and scale (absolute view)")
+    parser.add_argument("--glibc-defaults", action="store_true",
+                        help="leave glibc's trim and mmap thresholds as a plain script has them (the pipeline's "
+                             "workers raise them: geocage.workflow.memory); writes ABSOLUTE_GLIBC")
     return parser.parse_args(argv)
 
 
@@ -435,19 +442,25 @@ def first_call_seconds() -> dict:
 def numpy_references():
     """score_mesh with every compiled loop of issue 39 replaced by the numpy (and scipy)
     reference it keeps: the walk (winding_paths(compiled=False)), the hop balls' growth,
-    CutParity's homology and ring parities. The same results; what the code cost before."""
+    CutParity's homology and ring parities; and the whole balls' moments and axes computed
+    per centre (ball_moments and principal_axes without the components). The same results;
+    what the code cost before."""
     from geocage.scores import ranking, scoring, winding
 
-    saved = (scoring.winding_paths, scoring.hop_balls, ranking.CutParity._homology, ranking.CutParity.non_separating)
+    saved = (scoring.winding_paths, scoring.hop_balls, ranking.CutParity._homology, ranking.CutParity.non_separating,
+             scoring.ball_moments, scoring.principal_axes)
     scoring.winding_paths = functools.partial(winding.winding_paths, compiled=False)
     scoring.hop_balls = functools.partial(saved[1], compiled=False)
     ranking.CutParity._homology = property(lambda self: self.homology(compiled=False))
     ranking.CutParity.non_separating = functools.partialmethod(saved[3], compiled=False)
+    scoring.ball_moments = lambda balls, vertices, curvature, labels=None: saved[4](balls, vertices, curvature)
+    scoring.principal_axes = lambda covariances, labels=None: saved[5](covariances)
     try:
         yield
     finally:
         scoring.winding_paths, scoring.hop_balls = saved[:2]
-        ranking.CutParity._homology, ranking.CutParity.non_separating = saved[2:]
+        ranking.CutParity._homology, ranking.CutParity.non_separating = saved[2:4]
+        scoring.ball_moments, scoring.principal_axes = saved[4:]
 
 
 def absolute_view(args: argparse.Namespace) -> list[dict]:
@@ -462,10 +475,12 @@ def absolute_view(args: argparse.Namespace) -> list[dict]:
     walks = {"compiled": contextlib.nullcontext, "numpy (before)": numpy_references}
     times: dict = {}
     large = [("bunny", 1, (SCALE_LARGE,), *remeshed_bunny(args.large))] if args.large else []
-    for mesh_set, meshes in (("Table I", table1), ("hold-out", hold_out), ("large bunny", large)):
-        for obj, sample, scales, vertices, faces in meshes:
-            for scale in scales:
-                for walk, variant in walks.items():
+    # every compiled call before any reference call: the references' larger arrays leave the
+    # heap in another state, which would change the compiled calls' page faults
+    for walk, variant in walks.items():
+        for mesh_set, meshes in (("Table I", table1), ("hold-out", hold_out), ("large bunny", large)):
+            for obj, sample, scales, vertices, faces in meshes:
+                for scale in scales:
                     with variant():
                         calls = _time_calls(lambda: scoring.score_mesh(vertices, faces, np.pi / scale), args.calls)
                     times.setdefault((mesh_set, scale, walk), []).append((obj, sample, len(vertices), calls))
@@ -489,18 +504,20 @@ def absolute_view(args: argparse.Namespace) -> list[dict]:
                if targets else None,
                "before_median_ms": BEFORE_MS["median"], "before_worst_ms": BEFORE_MS["worst"],
                "first_call_compile_s": round(first["compile"], 2), "first_call_cached_s": round(first["cached"], 3),
+               "allocator": "glibc defaults" if args.glibc_defaults else "freed memory kept (as the pipeline's workers)",
                "load_average": load_average(), "machine": machine()}
         rows.append(row)
         print(f"  {mesh_set:<9} s={scale}  {walk:<15} {row['meshes']:>3} meshes  median {row['median_ms']:7.1f} ms"
               f"  worst {row['worst_ms']:7.1f} ms ({row['slowest_mesh']})")
     print(f"  first call in a fresh process: {first['compile']:.1f} s compiling the kernels, "
           f"{first['cached']:.2f} s with numba's cache filled")
-    ABSOLUTE.parent.mkdir(parents=True, exist_ok=True)
-    with open(ABSOLUTE, "w", newline="") as handle:
+    out = ABSOLUTE_GLIBC if args.glibc_defaults else ABSOLUTE
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(out, "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(rows[0]), lineterminator="\n")
         writer.writeheader()
         writer.writerows(rows)
-    print(f"wrote {ABSOLUTE.relative_to(ROOT)}")
+    print(f"wrote {out.relative_to(ROOT)}")
     return rows
 
 
@@ -508,6 +525,10 @@ def main(argv=None) -> int:
     args = _arguments(argv)
     print(f"machine: {machine()}")
     print(f"load average at start: {load_average()}")
+    if not args.glibc_defaults:
+        from geocage.workflow.memory import keep_freed_memory
+
+        print(f"freed memory kept, as in the pipeline's workers: {keep_freed_memory()}")
     if args.absolute:
         absolute_view(args)
         if args.only_absolute:

@@ -104,13 +104,14 @@ def _score_fields(result) -> dict:
 @pytest.mark.parametrize("name", OBJECTS)
 def test_compiled_winding_paths_equal_the_numpy_reference_on_table1_remeshes(noisy, name, ranking, monkeypatch):
     """The compiled loops (the walk in geocage/scores/winding_kernels.py, the hop balls'
-    growth, the homology and the ring parities) give every score, path and chosen centre
-    of the numpy references bit for bit, at every Table I scale of the object."""
+    growth, the homology and the ring parities) and the whole balls' moments and axes found
+    once per component give every score, path and chosen centre of the numpy references
+    (moments and axes per centre) bit for bit, at every Table I scale of the object."""
     import functools
 
     from geocage.scores import ranking as rankings
     from geocage.scores import scoring, winding
-    from geocage.scores.geodesic import hop_balls
+    from geocage.scores.geodesic import ball_moments, hop_balls, principal_axes
     from geocage.workflow.params import load_params
 
     params, _ = load_params(Path(__file__).resolve().parent.parent / "params.yaml")
@@ -123,6 +124,8 @@ def test_compiled_winding_paths_equal_the_numpy_reference_on_table1_remeshes(noi
             patch.setattr(rankings.CutParity, "_homology", property(lambda self: self.homology(compiled=False)))
             patch.setattr(rankings.CutParity, "non_separating",
                           functools.partialmethod(rankings.CutParity.non_separating, compiled=False))
+            patch.setattr(scoring, "ball_moments", lambda balls, v, k, labels=None: ball_moments(balls, v, k))
+            patch.setattr(scoring, "principal_axes", lambda covariances, labels=None: principal_axes(covariances))
             reference = _score_fields(scoring.score_mesh(vertices, faces, np.pi / scale, ranking=ranking))
         assert compiled.keys() == reference.keys()
         for field, value in reference.items():

@@ -316,6 +316,41 @@ def test_centres_and_axes_match_numpy():
             assert abs(abs(axis @ vectors[:, 2]) - 1) < 1e-9, p
 
 
+@pytest.mark.parametrize("case", ["one-whole", "two-whole", "one-of-two-whole", "none-whole", "many-clusters"])
+def test_moments_and_axes_of_whole_clusters_equal_the_full_product(case):
+    """ball_moments and principal_axes given the face components (a cluster whose every
+    ball is its whole component: one product column per component, one decomposition per
+    component) give the full product's and per-row decomposition's bits, and the shortcut is
+    taken exactly where every ball of the cluster is whole."""
+    from geocage.scores import geodesic
+    from geocage.scores.scoring import _balls, _surface
+
+    v, f = ellipsoid(2)
+    small_v, small_f = sphere(1)
+    vertices, faces, radius = {
+        "one-whole": (v, f, 10.0),
+        "two-whole": (np.concatenate([v, small_v + 3.0]), np.concatenate([f, small_f + len(v)]), 10.0),
+        "one-of-two-whole": (np.concatenate([v, small_v * 0.1 + 3.0]), np.concatenate([f, small_f + len(v)]), 1.5),
+        "none-whole": (v, f, 0.5),
+        "many-clusters": (*ellipsoid(4), 10.0),
+    }[case]
+    surface = _surface(vertices, faces)
+    labels = surface.components[1]
+    balls, _ = _balls(surface.graph, vertices, surface.faces, radius, "hops", "vertices")
+    full = geodesic.ball_moments(balls, vertices, surface.curvature)
+    fast = geodesic.ball_moments(balls, vertices, surface.curvature, labels)
+    for a, b in zip(full, fast):
+        assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
+    assert geodesic.principal_axes(full[3]).tobytes() == geodesic.principal_axes(full[3], labels).tobytes()
+    whole = full[0] == np.bincount(labels)[labels]
+    shortcut = [geodesic.whole_cluster_columns(balls, c, labels) is not None for c in range(balls.n_clusters)]
+    expected = [bool(whole[balls.sources[c][balls.sources[c] >= 0]].all()) for c in range(balls.n_clusters)]
+    assert shortcut == expected
+    assert all(shortcut) == any(shortcut) == (case in ("one-whole", "two-whole", "many-clusters"))
+    if case == "one-of-two-whole":  # one cluster holds both components: the small one is whole, the other not
+        assert whole.any() and not whole.all()
+
+
 # ----------------------------------------------------------------------------- winding
 
 def test_winding_around_a_thin_capsule_is_two_pi():
@@ -777,3 +812,29 @@ def test_compiled_walk_equals_the_numpy_walk_on_open_and_inconsistent_meshes(rad
         assert len(kept) and len(reference.vertex)
         assert (~reference.closed).any()  # open chains were compared
     assert (min(grouped) > 100) if radius == 10.0 else (max(grouped) == 0)
+
+
+def test_kept_freed_memory_spares_repeated_scoring_its_page_faults():
+    """With glibc's thresholds raised as the pipeline's workers raise them
+    (geocage.workflow.memory), repeated score_mesh calls reuse the pages they freed: almost
+    no page faults per call, where glibc's defaults fault thousands of pages in afresh on
+    every call (a 2,562-vertex sphere at scale 1; each in a fresh process)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, resource, numpy as np, trimesh; from geocage.workflow.memory import keep_freed_memory; "
+            "from geocage.scores.scoring import score_mesh; print(keep_freed_memory() if sys.argv[1] == 'kept' "
+            "else 'defaults'); m = trimesh.creation.icosphere(4)\n"
+            "for _ in range(3): score_mesh(m.vertices, m.faces, np.pi)\n"
+            "f = resource.getrusage(resource.RUSAGE_SELF).ru_minflt\n"
+            "for _ in range(5): score_mesh(m.vertices, m.faces, np.pi)\n"
+            "print((resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f) / 5)")
+    faults = {}
+    for mode in ("kept", "defaults"):
+        out = subprocess.run([sys.executable, "-c", code, mode], capture_output=True, text=True,
+                             check=True).stdout.split()
+        faults[mode] = float(out[1])
+        if mode == "kept" and sys.platform.startswith("linux"):
+            assert out[0] == "True"
+    if sys.platform.startswith("linux"):
+        assert faults["kept"] < 50 and faults["defaults"] > 20 * max(faults["kept"], 1.0), faults

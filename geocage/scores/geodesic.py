@@ -483,16 +483,21 @@ _BYTE_BITS = np.unpackbits(np.arange(256, dtype=np.uint8)[:, None], axis=1, bito
 _GEMM_SIZE = 2**18
 
 
-def ball_moments(balls: BallSets, vertices: np.ndarray, curvature: np.ndarray):
+def ball_moments(balls: BallSets, vertices: np.ndarray, curvature: np.ndarray, labels: np.ndarray | None = None):
     """Size, S_r, centre of mass and covariance of every ball.
 
     Returns sizes (n,) int64, sphere_score (n,), centres (n, 3), covariances (n, 3, 3).
     Per cluster, (features x region) @ (region x centres) membership products, the 0/1
     membership expanded from the packed words by a byte lookup, a cache-sized block of
-    rows at a time.
+    rows at a time. ``labels`` : (n,) int, the vertices' face components (optional): a
+    cluster whose every ball is its centre's whole component (:func:`whole_cluster_columns`;
+    every ball at a large radius) then multiplies by one column per component instead of
+    one per centre, in the same row blocks, a whole word of columns as the full product's
+    (tests/test_scores.py and tests/test_mesh_stages.py compare the bits with ``labels=None``).
     """
     n = len(vertices)
     width = balls.n_words * WORD_BITS
+    rows = max(8, _GEMM_SIZE // (11 * width))  # the same row blocks whatever the columns
     sums = np.zeros((n, 11))
     for cluster in range(balls.n_clusters):
         part = balls.region(cluster)
@@ -504,13 +509,25 @@ def ball_moments(balls: BallSets, vertices: np.ndarray, curvature: np.ndarray):
         features = np.column_stack([np.ones(len(region)), curvature[region], y,
                                     y[:, 0] * y[:, 0], y[:, 0] * y[:, 1], y[:, 0] * y[:, 2],
                                     y[:, 1] * y[:, 1], y[:, 1] * y[:, 2], y[:, 2] * y[:, 2]])
-        packed = balls.words[part].view(np.uint8).reshape(len(region), -1)
-        block = np.zeros((11, width))
-        rows = max(8, _GEMM_SIZE // (11 * width))
+        whole = None if labels is None else whole_cluster_columns(balls, cluster, labels)
+        if whole is None:
+            packed = balls.words[part].view(np.uint8).reshape(len(region), -1)
+            columns, pick = width, valid
+
+            def member(row):
+                return np.take(_BYTE_BITS, packed[row:row + rows], axis=0).reshape(-1, width)
+        else:
+            region_column, pick = whole
+            columns = -(-(int(pick.max()) + 1) // WORD_BITS) * WORD_BITS
+            indicator = np.zeros((len(region), columns))
+            indicator[np.arange(len(region)), region_column] = 1.0
+
+            def member(row):
+                return indicator[row:row + rows]
+        block = np.zeros((11, columns))
         for row in range(0, len(region), rows):
-            member = np.take(_BYTE_BITS, packed[row:row + rows], axis=0).reshape(-1, width)
-            block += features[row:row + rows].T @ member
-        block = block[:, valid].T
+            block += features[row:row + rows].T @ member(row)
+        block = block[:, pick].T
         count = block[:, :1]
         mean = block[:, 2:5] / count
         sums[centres[valid], 0:2] = block[:, 0:2]
@@ -524,15 +541,58 @@ def ball_moments(balls: BallSets, vertices: np.ndarray, curvature: np.ndarray):
     return sizes, sums[:, 1].copy(), centres, covariances
 
 
+def whole_cluster_columns(balls: BallSets, cluster: int, labels: np.ndarray):
+    """Whether every ball of a cluster is its centre's whole face component; if so, the
+    columns of :func:`ball_moments`' product with one column per component.
+
+    labels : (n,) int, face components (``face_components``). Returns None, or (region
+    column (t,) int64, each region vertex's component among the cluster's, in region order ;
+    centre column (c,) int64, each valid centre's). Every ball is whole when the region holds
+    every vertex of the centres' components and no other, and each region vertex's word has
+    exactly the bits of the centres of its own component.
+    """
+    part = balls.region(cluster)
+    region = balls.vertex[part]
+    centres = balls.sources[cluster]
+    bits = np.nonzero(centres >= 0)[0]
+    components, centre_column = np.unique(labels[centres[bits]], return_inverse=True)
+    if len(region) != np.bincount(labels)[components].sum():
+        return None
+    region_column = np.minimum(np.searchsorted(components, labels[region]), len(components) - 1)
+    if not np.array_equal(components[region_column], labels[region]):
+        return None
+    masks = np.zeros((len(components), balls.n_words), dtype=np.uint64)
+    np.bitwise_or.at(masks, (centre_column, bits // WORD_BITS), np.uint64(1) << (bits % WORD_BITS).astype(np.uint64))
+    if not np.array_equal(balls.words[part], masks[region_column]):
+        return None
+    return region_column.astype(np.int64), centre_column.astype(np.int64)
+
+
 def _outer6(mean: np.ndarray) -> np.ndarray:
     x, y, z = mean.T
     return np.stack([x * x, x * y, x * z, y * y, y * z, z * z], axis=1)
 
 
-def principal_axes(covariances: np.ndarray) -> np.ndarray:
-    """Unit eigenvector of the largest eigenvalue, largest-magnitude coordinate positive; (n, 3)."""
-    _, vectors = np.linalg.eigh(covariances)
-    axes = vectors[:, :, 2]
+def principal_axes(covariances: np.ndarray, labels: np.ndarray | None = None) -> np.ndarray:
+    """Unit eigenvector of the largest eigenvalue, largest-magnitude coordinate positive; (n, 3).
+
+    labels : (n,) int, optional: a covariance bit for bit that of the first row with the
+    same label (every ball whole: one matrix per component) takes that row's axis, decomposed
+    once; the same vectors as a decomposition per row (LAPACK solves each matrix alone).
+    """
+    rows = np.arange(len(covariances))
+    if labels is not None and len(rows):
+        _, first = np.unique(labels, return_index=True)
+        lead = np.zeros(int(labels.max()) + 1, dtype=np.int64)
+        lead[labels[first]] = first
+        lead = lead[labels]
+        same = (covariances == covariances[lead]).reshape(len(rows), -1).all(axis=1)
+        rows = np.where(same, lead, rows)
+    solve = np.unique(rows)
+    _, vectors = np.linalg.eigh(covariances[solve])
+    axes = np.empty((len(rows), 3))
+    axes[solve] = vectors[:, :, 2]
+    axes = axes[rows]
     pivot = np.argmax(np.abs(axes), axis=1)
     sign = np.sign(axes[np.arange(len(axes)), pivot])
     return axes * np.where(sign == 0, 1.0, sign)[:, None]

@@ -305,13 +305,16 @@ class CutParity:
         n_curves = len(ptr) - 1
         if not self.generators or not len(edge_u):
             return np.zeros(n_curves, dtype=bool)
-        edge = self.edge_ids(edge_u, edge_w)
         leftover_slot, marks = self._homology
+        if compiled:  # the used rows only, in their order: the same parities
+            rows = np.nonzero(use)[0]
+            edge = self.edge_ids(edge_u[rows], edge_w[rows])
+            kept = np.concatenate([[0], np.cumsum(use, dtype=np.int64)])[np.asarray(ptr)]
+            return _odd_crossings(kept, self._tree[1][edge], leftover_slot[edge], np.ones(len(rows), dtype=np.bool_),
+                                  np.ascontiguousarray(marks.T))
+        edge = self.edge_ids(edge_u, edge_w)
         child = self._tree[1][edge]
         slot = leftover_slot[edge]
-        if compiled:
-            return _odd_crossings(np.asarray(ptr, dtype=np.int64), child, slot, np.asarray(use, dtype=np.bool_),
-                                  np.ascontiguousarray(marks.T))
         crossing = np.zeros((len(edge), self.generators), dtype=np.int8)
         tree = use & (child >= 0)
         crossing[tree] = marks[:, child[tree]].T

@@ -403,10 +403,10 @@ def score_mesh(vertices, faces, radius, geodesic: str = "hops", winding: str = "
     graph, faces, curvature = surface.graph, surface.faces, surface.curvature
     heat = heat_distances(vertices, faces) if geodesic == "heat" else None
     balls, max_hops = _balls(graph, vertices, faces, radius, geodesic, hop_distance, heat)
-    sizes, sphere, centres, axes_cov = ball_moments(balls, vertices, curvature)
-    axes = principal_axes(axes_cov)
-    frames = plane_frames(axes)
     label = surface.components[1]
+    sizes, sphere, centres, axes_cov = ball_moments(balls, vertices, curvature, label)
+    axes = principal_axes(axes_cov, label)
+    frames = plane_frames(axes)
     whole = sizes == np.bincount(label)[label]  # balls that are their centre's whole component
     paths, edge_faces, inconsistent = _paths(vertices, faces, balls, graph, centres, axes, surface.edge_faces,
                                              frames, whole)

@@ -24,6 +24,7 @@ from geocage.workflow import scheduling
 from geocage.workflow.cache import Store, Task
 from geocage.workflow.execute import execute_safely
 from geocage.workflow.graph import STAGES
+from geocage.workflow.memory import keep_freed_memory
 
 
 class _InlineExecutor(cf.Executor):
@@ -165,6 +166,7 @@ def _own_executor(jobs: int) -> cf.Executor:
     """This process for one job, else a pool of ``jobs`` worker processes. Spawned, not
     forked: the parent has rerun's threads running, and fork copies locks held by them."""
     if jobs <= 1:
+        keep_freed_memory()
         return _InlineExecutor()
     return cf.ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
                                   initializer=_worker_started, initargs=(os.getpid(),))
@@ -328,7 +330,9 @@ def _worker_started(parent: int) -> None:
     """Initializer of the pool's workers: a worker exits within about a second of the
     pipeline's process dying, however it died (SIGKILL, the out-of-memory killer). On
     Linux the kernel sends it SIGTERM then (PR_SET_PDEATHSIG); everywhere a thread
-    checks once a second that its parent is still the pipeline's process."""
+    checks once a second that its parent is still the pipeline's process. It keeps the
+    memory it frees (geocage.workflow.memory)."""
+    keep_freed_memory()
     if sys.platform.startswith("linux"):
         with contextlib.suppress(OSError, AttributeError):
             import ctypes
