@@ -48,6 +48,7 @@ import argparse
 import contextlib
 import csv
 import functools
+import gc
 import sys
 import time
 from pathlib import Path
@@ -410,12 +411,20 @@ def store_remeshes(params_file: Path, store: Path, samples: int, skip: tuple = (
 
 
 def _time_calls(function, calls: int) -> list[float]:
+    """One warm-up call, then ``calls`` timed calls with Python's cyclic garbage collector
+    paused, as timeit does: a full collection of the benchmark's own objects (the task
+    graphs, the meshes) would otherwise land in whichever call happens to trigger it."""
     function()  # warm-up
+    gc.collect()
+    gc.disable()
     times = []
-    for _ in range(calls):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
+    try:
+        for _ in range(calls):
+            start = time.perf_counter()
+            function()
+            times.append(time.perf_counter() - start)
+    finally:
+        gc.enable()
     return times
 
 
