@@ -343,7 +343,7 @@ def test_moments_and_axes_of_whole_clusters_equal_the_full_product(case):
         assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
     assert geodesic.principal_axes(full[3]).tobytes() == geodesic.principal_axes(full[3], labels).tobytes()
     whole = full[0] == np.bincount(labels)[labels]
-    shortcut = [geodesic.whole_cluster_columns(balls, c, labels) is not None for c in range(balls.n_clusters)]
+    shortcut = [geodesic.whole_cluster_columns(balls, c, labels, np.bincount(labels)) is not None for c in range(balls.n_clusters)]
     expected = [bool(whole[balls.sources[c][balls.sources[c] >= 0]].all()) for c in range(balls.n_clusters)]
     assert shortcut == expected
     assert all(shortcut) == any(shortcut) == (case in ("one-whole", "two-whole", "many-clusters"))

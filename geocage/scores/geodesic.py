@@ -499,6 +499,7 @@ def ball_moments(balls: BallSets, vertices: np.ndarray, curvature: np.ndarray, l
     width = balls.n_words * WORD_BITS
     rows = max(8, _GEMM_SIZE // (11 * width))  # the same row blocks whatever the columns
     sums = np.zeros((n, 11))
+    component_sizes = None if labels is None else np.bincount(labels)
     for cluster in range(balls.n_clusters):
         part = balls.region(cluster)
         region = balls.vertex[part]
@@ -509,7 +510,7 @@ def ball_moments(balls: BallSets, vertices: np.ndarray, curvature: np.ndarray, l
         features = np.column_stack([np.ones(len(region)), curvature[region], y,
                                     y[:, 0] * y[:, 0], y[:, 0] * y[:, 1], y[:, 0] * y[:, 2],
                                     y[:, 1] * y[:, 1], y[:, 1] * y[:, 2], y[:, 2] * y[:, 2]])
-        whole = None if labels is None else whole_cluster_columns(balls, cluster, labels)
+        whole = None if labels is None else whole_cluster_columns(balls, cluster, labels, component_sizes)
         if whole is None:
             packed = balls.words[part].view(np.uint8).reshape(len(region), -1)
             columns, pick = width, valid
@@ -541,13 +542,14 @@ def ball_moments(balls: BallSets, vertices: np.ndarray, curvature: np.ndarray, l
     return sizes, sums[:, 1].copy(), centres, covariances
 
 
-def whole_cluster_columns(balls: BallSets, cluster: int, labels: np.ndarray):
+def whole_cluster_columns(balls: BallSets, cluster: int, labels: np.ndarray, component_sizes: np.ndarray):
     """Whether every ball of a cluster is its centre's whole face component; if so, the
     columns of :func:`ball_moments`' product with one column per component.
 
-    labels : (n,) int, face components (``face_components``). Returns None, or (region
-    column (t,) int64, each region vertex's component among the cluster's, in region order ;
-    centre column (c,) int64, each valid centre's). Every ball is whole when the region holds
+    labels : (n,) int, face components (``face_components``) ; component_sizes :
+    ``np.bincount(labels)``, counted once for all clusters. Returns None, or (region column
+    (t,) int64, each region vertex's component among the cluster's, in region order ; centre
+    column (c,) int64, each valid centre's). Every ball is whole when the region holds
     every vertex of the centres' components and no other, and each region vertex's word has
     exactly the bits of the centres of its own component.
     """
@@ -556,7 +558,7 @@ def whole_cluster_columns(balls: BallSets, cluster: int, labels: np.ndarray):
     centres = balls.sources[cluster]
     bits = np.nonzero(centres >= 0)[0]
     components, centre_column = np.unique(labels[centres[bits]], return_inverse=True)
-    if len(region) != np.bincount(labels)[components].sum():
+    if len(region) != component_sizes[components].sum():
         return None
     region_column = np.minimum(np.searchsorted(components, labels[region]), len(components) - 1)
     if not np.array_equal(components[region_column], labels[region]):
