@@ -24,7 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "benchmarks"))
 sys.path.insert(0, str(ROOT))
-from machine import describe, load_average  # noqa: E402
+from machine import describe, load_average, write_rows  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -60,10 +60,7 @@ def main(argv=None) -> int:
     rows = [{"experiment": name, "params": args.params, "jobs": args.jobs, "stage": stage, "tasks": tasks[stage],
              "summed_task_s": round(seconds, 1), "wall_s": round(wall, 1), "machine": describe(),
              "load_average_end": load_average()} for stage, seconds in summed.items()]
-    with open(out, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_rows(out, rows, lineterminator="\r\n")
     print(f"cold run of {name}: {wall / 60:.1f} min wall, {sum(summed.values()):.0f} s of task time; wrote "
           f"{out.relative_to(ROOT)}")
     return 0

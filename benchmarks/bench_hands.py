@@ -20,7 +20,6 @@ Run from the repository root::
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import platform
 import sys
@@ -29,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
-from machine import cpu_model
+from machine import cpu_model, write_rows
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -103,11 +102,7 @@ def main(argv=None) -> None:
                       f"(max {max(total):.3f})  passed {sum(r['passed'] for r in rows[-args.repeats:])}"
                       f"/{args.repeats}")
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with open(out, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_rows(out, rows, lineterminator="\r\n")
     print(f"wrote {out}")
 
 

@@ -13,12 +13,11 @@ benchmarks/results/bench_page_faults.csv. The remeshes must be in the store
 from __future__ import annotations
 
 import argparse
-import csv
 import subprocess
 import sys
 from pathlib import Path
 
-from machine import describe, load_average
+from machine import describe, load_average, write_rows
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results" / "bench_page_faults.csv"
@@ -68,11 +67,7 @@ def main(argv=None) -> int:
             rows.append(row)
             print(f"  round {round_}  {mode:<15} {row['faults_per_call']:8.1f} faults per call, "
                   f"median {row['median_ms']:6.2f} ms")
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    with open(RESULTS, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]), lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
+    write_rows(RESULTS, rows)
     print(f"load average at end: {load_average()}; wrote {RESULTS.relative_to(ROOT)}")
     return 0
 

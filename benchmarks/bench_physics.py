@@ -18,14 +18,13 @@ repository root::
 
 from __future__ import annotations
 
-import csv
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import trimesh
-from machine import describe
+from machine import describe, write_rows
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -107,11 +106,7 @@ def main(names: list[str]) -> None:
                          "max_excess": "", "max_deficit": "", "passed": "", "fell": "",
                          "contact_steps": "",
                          "steps": ""})
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    with open(RESULTS, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_rows(RESULTS, rows, lineterminator="\r\n")
     print(f"total {time.perf_counter() - started:.0f} s; wrote {RESULTS.relative_to(ROOT)}")
 
 

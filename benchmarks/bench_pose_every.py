@@ -12,14 +12,13 @@ Writes ``benchmarks/results/bench_pose_every.csv``.
 from __future__ import annotations
 
 import argparse
-import csv
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from machine import describe, load_average
+from machine import describe, load_average, write_rows
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results" / "bench_pose_every.csv"
@@ -73,10 +72,7 @@ def main() -> int:
                          "verdicts_equal_k1": verdicts[k] == verdicts[args.every[0]],
                          "load_average": load_average(), "machine": describe()})
             print(rows[-1], flush=True)
-    with open(RESULTS, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]), lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
+    write_rows(RESULTS, rows)
     print(f"wrote {RESULTS.relative_to(ROOT)}")
     return 0
 

@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import csv
 import functools
 import gc
 import sys
@@ -55,7 +54,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-from machine import describe, load_average
+from machine import describe, load_average, write_rows
 
 
 def machine() -> str:
@@ -521,11 +520,7 @@ def absolute_view(args: argparse.Namespace) -> list[dict]:
     print(f"  first call in a fresh process: {first['compile']:.1f} s compiling the kernels, "
           f"{first['cached']:.2f} s with numba's cache filled")
     out = ABSOLUTE_GLIBC if args.glibc_defaults else ABSOLUTE
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with open(out, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]), lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
+    write_rows(out, rows)
     print(f"wrote {out.relative_to(ROOT)}")
     return rows
 
@@ -553,11 +548,7 @@ def main(argv=None) -> int:
     rows = []
     for name, scale in cases:
         rows += _run_case(name, scale, meshes[name], variants, args)
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    with open(RESULTS, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_rows(RESULTS, rows, lineterminator="\r\n")
     print(f"load average at end: {load_average()}")
     print(f"wrote {RESULTS.relative_to(ROOT)}")
     return 0

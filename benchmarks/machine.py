@@ -1,7 +1,8 @@
-"""What machine a benchmark ran on, for its CSV and printout."""
+"""What machine a benchmark ran on, for its CSV and printout, and writing that CSV."""
 
 from __future__ import annotations
 
+import csv
 import os
 import platform
 import sys
@@ -21,3 +22,13 @@ def load_average() -> str:
         return " ".join(f"{x:.2f}" for x in os.getloadavg())
     except OSError:
         return "n/a"
+
+
+def write_rows(path: Path, rows: list[dict], lineterminator: str = "\n") -> None:
+    """Write ``rows`` to the CSV file ``path`` (its folder made if missing), the first row's
+    keys as the header."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]), lineterminator=lineterminator)
+        writer.writeheader()
+        writer.writerows(rows)

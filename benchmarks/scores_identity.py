@@ -12,11 +12,12 @@ scores.npz and the summary are identical).
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import subprocess
 import sys
 from pathlib import Path
+
+from machine import write_rows
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results" / "scores_identity.csv"
@@ -53,10 +54,7 @@ def main() -> int:
         rows.append({"task": name, "key_before": key, "key_after": after[name],
                      "scores_npz_identical": (old / "scores.npz").read_bytes() == (new / "scores.npz").read_bytes(),
                      "summary_identical": summary})
-    with open(RESULTS, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]), lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
+    write_rows(RESULTS, rows)
     changed = sum(r["key_before"] != r["key_after"] for r in rows)
     same = sum(r["scores_npz_identical"] and r["summary_identical"] for r in rows)
     print(f"{len(rows)} scores tasks: {changed} keys changed, {same} with identical scores.npz and summary")
