@@ -6,7 +6,7 @@ above its mmap threshold afresh. A process that builds and frees arrays of a few
 megabytes per call, as ``score_mesh`` does (about 10 MB at its peak on a 1000-vertex mesh
 at scale 1, the winding paths' rows), then takes a page fault for every 4 KiB page it
 touches on every call: measured on the 2-core machine of the README, about 1,280 faults
-and 4 ms of a 20 ms call (benchmarks/bench_page_faults.py).
+and 4 ms of a 22 ms call (benchmarks/bench_page_faults.py).
 
 :func:`keep_freed_memory` sets both thresholds once per process, so that freed memory
 stays mapped and is reused: the pipeline's workers call it as they start, and the
