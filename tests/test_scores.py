@@ -817,8 +817,11 @@ def test_compiled_walk_equals_the_numpy_walk_on_open_and_inconsistent_meshes(rad
 def test_kept_freed_memory_spares_repeated_scoring_its_page_faults():
     """With glibc's thresholds raised as the pipeline's workers raise them
     (geocage.workflow.memory), repeated score_mesh calls reuse the pages they freed: almost
-    no page faults per call, where glibc's defaults fault thousands of pages in afresh on
-    every call (a 2,562-vertex sphere at scale 1; each in a fresh process)."""
+    no page faults in the median call, where glibc's defaults fault thousands of pages in
+    afresh on every call (a 2,562-vertex sphere at scale 1; each in a fresh process). The
+    median of five calls, not their mean: on a loaded machine an occasional call faults one
+    array in afresh even with the memory kept (CI once saw 865 faults in one of five calls,
+    none in the others)."""
     import subprocess
     import sys
 
@@ -826,14 +829,15 @@ def test_kept_freed_memory_spares_repeated_scoring_its_page_faults():
             "from geocage.scores.scoring import score_mesh; print(keep_freed_memory() if sys.argv[1] == 'kept' "
             "else 'defaults'); m = trimesh.creation.icosphere(4)\n"
             "for _ in range(3): score_mesh(m.vertices, m.faces, np.pi)\n"
-            "f = resource.getrusage(resource.RUSAGE_SELF).ru_minflt\n"
-            "for _ in range(5): score_mesh(m.vertices, m.faces, np.pi)\n"
-            "print((resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f) / 5)")
+            "for _ in range(5):\n"
+            "    f = resource.getrusage(resource.RUSAGE_SELF).ru_minflt\n"
+            "    score_mesh(m.vertices, m.faces, np.pi)\n"
+            "    print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f)")
     faults = {}
     for mode in ("kept", "defaults"):
         out = subprocess.run([sys.executable, "-c", code, mode], capture_output=True, text=True,
                              check=True).stdout.split()
-        faults[mode] = float(out[1])
+        faults[mode] = float(np.median([float(x) for x in out[1:6]]))
         if mode == "kept" and sys.platform.startswith("linux"):
             assert out[0] == "True"
     if sys.platform.startswith("linux"):
