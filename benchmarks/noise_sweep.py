@@ -32,7 +32,7 @@ sys.path.insert(0, str(ROOT))
 
 import pandas as pd  # noqa: E402
 from ablation_paired import git_commit  # noqa: E402
-from machine import describe  # noqa: E402
+from machine import describe, load_average, write_rows  # noqa: E402
 
 from geocage.reporting import noise_report  # noqa: E402
 from geocage.workflow import noise_sweep as noise  # noqa: E402
@@ -58,6 +58,31 @@ def run_variant(params: Path, store: Path, reports: Path, jobs: int, overrides: 
     return wall, reasons
 
 
+def wall_rows(sweep: dict, reports: Path, names: list[str], load_before: str, load_after: str) -> list[dict]:
+    """One row per variant just run (its wall time, how many tasks it computed and took from the
+    cache, from its run.json), then the whole run's: the figures ``benchmarks/results/bench_noise_sweep.csv``
+    keeps."""
+    rows = []
+    for name in names:
+        record = reports / name / "run.json"
+        tasks = json.loads(record.read_text())["tasks"] if record.is_file() else {}
+        rows.append({"variant": name, "overrides": " ".join(sweep["variants"][name]["overrides"]),
+                     "wall_s": sweep["variants"][name]["wall_s"],
+                     "computed": sum(t["computed"] for t in tasks.values()),
+                     "cached": sum(t["cached"] for t in tasks.values()),
+                     "failed": len(sweep["variants"][name]["failed"]),
+                     "computed_verify": tasks.get("verify", {}).get("computed", 0),
+                     "computed_certify": tasks.get("certify", {}).get("computed", 0),
+                     "machine": sweep["machine"], "jobs": sweep["jobs"], "commit": sweep["commit"]["commit"][:7],
+                     "load_before": "", "load_after": ""})
+    rows.append({**{key: "" for key in rows[0]}, "variant": "all", "wall_s": sweep["last_run_wall_s"],
+                 **{key: sum(row[key] for row in rows) for key in ("computed", "cached", "failed",
+                                                                   "computed_verify", "computed_certify")},
+                 "machine": sweep["machine"], "jobs": sweep["jobs"], "commit": sweep["commit"]["commit"][:7],
+                 "load_before": load_before, "load_after": load_after})
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--params", default=str(ROOT / "params" / "noise_sweep.yaml"))
@@ -76,7 +101,7 @@ def main() -> None:
     sweep_file = reports / "sweep.json"
     sweep = json.loads(sweep_file.read_text()) if sweep_file.is_file() else {"variants": {}}
     if not args.no_run:
-        total = time.perf_counter()
+        total, load_before = time.perf_counter(), load_average()
         for name in names:
             wall, reasons = run_variant(params_path, Path(args.store), reports / name, args.jobs,
                                         list(params.variants[name]))
@@ -84,6 +109,8 @@ def main() -> None:
                                        "failed": reasons}
         sweep.update(commit=git_commit(), machine=describe(), jobs=args.jobs,
                      last_run_wall_s=round(time.perf_counter() - total, 1), last_run=names)
+        write_rows(ROOT / "benchmarks" / "results" / "bench_noise_sweep.csv",
+                   wall_rows(sweep, reports, names, load_before, load_average()))
     for name in names:  # a variant run on its own (pipeline.py with its -P): its wall time from its run.json
         record = reports / name / "run.json"
         if "wall_s" not in sweep["variants"].get(name, {}) and record.is_file():
