@@ -60,11 +60,13 @@ def run_variant(params: Path, store: Path, reports: Path, jobs: int, overrides: 
 
 def wall_rows(sweep: dict, reports: Path, names: list[str], load_before: str, load_after: str) -> list[dict]:
     """One row per variant just run (its wall time, how many tasks it computed and took from the
-    cache, from its run.json), then the whole run's: the figures ``benchmarks/results/bench_noise_sweep.csv``
+    cache, from its run.json, or its partial run's), then the whole run's: the figures ``benchmarks/results/bench_noise_sweep.csv``
     keeps."""
     rows = []
     for name in names:
         record = reports / name / "run.json"
+        if not record.is_file():  # a run with failed tasks publishes under partial/
+            record = reports / name / "partial" / "latest" / "run.json"
         tasks = json.loads(record.read_text())["tasks"] if record.is_file() else {}
         rows.append({"variant": name, "overrides": " ".join(sweep["variants"][name]["overrides"]),
                      "wall_s": sweep["variants"][name]["wall_s"],

@@ -94,3 +94,19 @@ def test_the_readme_quotes_the_noise_sweep_as_its_report_says():
     total = f"{sum(v['wall_s'] for v in sweep['variants'].values()) / 60:.1f} min"
     quoted = [m for m in re.findall(r"\d+(?:\.\d+)? min", paragraph) if m != "90 min"]  # 90: the target
     assert quoted and all(m in walls | {total} for m in quoted), quoted
+
+
+def test_the_paper_noise_is_paired_with_table1_verdicts():
+    labels = {"object": ["cup"] * 3, "scale": [1, 1, 4], "sample": [1, 2, 1], "hand": ["net"] * 3, "cage": ["S2"] * 3}
+    meshes = pd.DataFrame({"variant": ["sigma_1", "sigma_0"], "model": ["uniform"] * 2, "sigma": [0.01, 0.0]})
+    grasps = pd.DataFrame({**labels, "variant": ["sigma_1"] * 3, "passed": [True, False, True]})
+    table1 = pd.DataFrame({**labels, "passed": [True, True, True]})
+    data = {"meshes": meshes, "grasps": grasps, "table1": table1}
+    assert "1 of 3 of its verdicts differ" in noise_report.table1_agreement(data)
+    data["table1"] = table1.assign(passed=[True, False, True])
+    assert "its 3 verdicts are those of Table I" in noise_report.table1_agreement(data)
+    data["table1"] = None
+    assert noise_report.table1_agreement(data) == ""
+    data["table1"] = table1
+    data["meshes"] = meshes[meshes["variant"] == "sigma_0"]
+    assert noise_report.table1_agreement(data) == ""

@@ -33,6 +33,8 @@ def load(folder: Path) -> dict:
         raise FileNotFoundError(f"{folder}: no {', '.join(missing)} (run benchmarks/noise_sweep.py first)")
     data = {name: pd.read_csv(folder / f"{name}.csv") for name in ("meshes", "scores", "grasps")}
     data["sweep"] = json.loads((folder / "sweep.json").read_text())
+    table1 = folder.parent / "results.csv"  # Table I's run, when the sweep's folder sits in its reports
+    data["table1"] = pd.read_csv(table1) if table1.is_file() else None
     return data
 
 
@@ -76,6 +78,26 @@ def success_table(data: dict) -> str:
                 cells.append("–")
         lines.append(f"| {cage} | {hand} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def table1_agreement(data: dict) -> str:
+    """A sentence: how many verdicts of the sigma = 1 % variant (the paper's noise, the default
+    run's first samples) differ from those of Table I's ``results.csv`` for the same grasps;
+    empty without that file or that variant."""
+    meshes, grasps, table1 = data["meshes"], data["grasps"], data.get("table1")
+    paper = meshes[(meshes["model"] == "uniform") & (meshes["sigma"] == 0.01)]["variant"].unique()
+    if table1 is None or len(paper) != 1:
+        return ""
+    labels = ["object", "scale", "sample", "hand", "cage"]
+    ours = grasps[grasps["variant"] == paper[0]][labels + ["passed"]]
+    paired = ours.merge(table1[labels + ["passed"]], on=labels, suffixes=("", "_table1"), validate="one_to_one")
+    differ = int((paired["passed"] != paired["passed_table1"]).sum())
+    if differ == 0:
+        return (f"Uniform 1 % is the default run's noise: its {len(paired)} verdicts are those of Table I's "
+                "`results.csv` for the same grasps.")
+    return (f"Uniform 1 % is the default run's noise: {differ} of {len(paired)} of its verdicts differ from those of "
+            "Table I's `results.csv` for the same grasps (that run was made on another host or at other code; "
+            "reports/README.md pairs hosts).")
 
 
 def half_success(data: dict) -> pd.DataFrame:
@@ -260,7 +282,13 @@ def _commit(sweep: dict) -> str:
 def _walls(sweep: dict) -> str:
     parts = [f"{name} {entry['wall_s'] / 60:.1f} min" for name, entry in sweep.get("variants", {}).items()
              if "wall_s" in entry]
-    return ", ".join(parts) if parts else "not recorded"
+    if not parts:
+        return "not recorded"
+    whole = sweep.get("last_run", [])
+    if "last_run_wall_s" in sweep and set(whole) >= set(sweep.get("variants", {})):
+        parts.append(f"the whole sweep run in one go {sweep['last_run_wall_s'] / 60:.1f} min "
+                     "(benchmarks/results/bench_noise_sweep.csv)")
+    return ", ".join(parts)
 
 
 def _scope(data: dict) -> str:
@@ -294,6 +322,7 @@ def render(data: dict) -> str:
         "",
         success_table(data),
         "",
+        *([table1_agreement(data), ""] if table1_agreement(data) else []),
         "Where success falls to half of its noiseless value (the first swept σ below half of σ = 0's), and "
         "success with the scans:",
         "",
