@@ -250,18 +250,26 @@ def plot_success(data: dict, path: Path) -> None:
 
 
 def plot_geometry(data: dict, path: Path) -> None:
-    """Mean S/pi, W/pi of the chosen balls and the mean remesh genus against the variant, per object."""
+    """Mean S/pi, W/pi of the chosen balls and the mean remesh genus against the variant, per object:
+    a line through the uniform variants, the scans as squares beside it (another kind of noise)."""
     plt = _pyplot()
     scores, meshes = data["scores"], data["meshes"]
     variants = _variants(meshes)
     labels = [variant_label(meshes, v) for v in variants]
+    scan = [label.startswith("scan") for label in labels]
     figure, axes = plt.subplots(1, 3, figsize=(14, 4))
     objects = [o for o in OBJECT_ORDER if o in set(meshes["object"])]
-    for obj in objects:
+    for i, obj in enumerate(objects):
+        colour = f"C{i}"
         for ax, column, frame in ((axes[0], "sphere_score_pi", scores), (axes[1], "winding_pi", scores),
                                   (axes[2], "genus", meshes)):
             values = [frame[(frame["variant"] == v) & (frame["object"] == obj)][column].mean() for v in variants]
-            ax.plot(range(len(variants)), values, "-o", ms=4, label=obj)
+            line = [(x, y) for x, (y, s) in enumerate(zip(values, scan)) if not s]
+            dots = [(x, y) for x, (y, s) in enumerate(zip(values, scan)) if s]
+            if line:
+                ax.plot(*zip(*line), "-o", ms=4, color=colour, label=obj)
+            if dots:
+                ax.plot(*zip(*dots), "s", ms=5, color=colour, label=None if line else obj)
     for ax, title in zip(axes, ("S of the best S² ball / π", "W of the best S¹ ball / π", "genus of the remesh (mean)")):
         ax.set_xticks(range(len(variants)), labels, rotation=30, ha="right")
         ax.set_title(title)
