@@ -2,6 +2,7 @@
 
     python benchmarks/noise_sweep.py [--params params/noise_sweep.yaml] [--store data/derived]
         [--reports reports/noise] [--jobs 2] [--only NAME ...] [--no-run]
+        [--timings benchmarks/results/bench_noise_sweep.csv]
 
 Each variant is ``pipeline.py`` on the params file with the variant's ``-P`` overrides, on one
 store (what two variants share is computed once; ``sigma_1`` is the default run's noise and
@@ -60,28 +61,27 @@ def run_variant(params: Path, store: Path, reports: Path, jobs: int, overrides: 
 
 def wall_rows(sweep: dict, reports: Path, names: list[str], load_before: str, load_after: str) -> list[dict]:
     """One row per variant just run (its wall time, how many tasks it computed and took from the
-    cache, from its run.json, or its partial run's), then the whole run's: the figures ``benchmarks/results/bench_noise_sweep.csv``
-    keeps."""
+    cache, from its run.json, or its partial run's), then the whole run's: the figures
+    ``benchmarks/results/bench_noise_sweep.csv`` keeps."""
+    run = {"machine": sweep["machine"], "jobs": sweep["jobs"], "commit": sweep["commit"]["commit"][:7]}
+    counts = ("computed", "cached", "failed", "computed_verify", "computed_certify")
     rows = []
     for name in names:
         record = reports / name / "run.json"
         if not record.is_file():  # a run with failed tasks publishes under partial/
             record = reports / name / "partial" / "latest" / "run.json"
         tasks = json.loads(record.read_text())["tasks"] if record.is_file() else {}
-        rows.append({"variant": name, "overrides": " ".join(sweep["variants"][name]["overrides"]),
-                     "wall_s": sweep["variants"][name]["wall_s"],
+        variant = sweep["variants"][name]
+        rows.append({"variant": name, "overrides": " ".join(variant["overrides"]), "wall_s": variant["wall_s"],
                      "computed": sum(t["computed"] for t in tasks.values()),
                      "cached": sum(t["cached"] for t in tasks.values()),
-                     "failed": len(sweep["variants"][name]["failed"]),
+                     "failed": len(variant["failed"]),
                      "computed_verify": tasks.get("verify", {}).get("computed", 0),
                      "computed_certify": tasks.get("certify", {}).get("computed", 0),
-                     "machine": sweep["machine"], "jobs": sweep["jobs"], "commit": sweep["commit"]["commit"][:7],
-                     "load_before": "", "load_after": ""})
-    rows.append({**{key: "" for key in rows[0]}, "variant": "all", "wall_s": sweep["last_run_wall_s"],
-                 **{key: sum(row[key] for row in rows) for key in ("computed", "cached", "failed",
-                                                                   "computed_verify", "computed_certify")},
-                 "machine": sweep["machine"], "jobs": sweep["jobs"], "commit": sweep["commit"]["commit"][:7],
-                 "load_before": load_before, "load_after": load_after})
+                     **run, "load_before": "", "load_after": ""})
+    rows.append({"variant": "all", "overrides": "", "wall_s": sweep["last_run_wall_s"],
+                 **{key: sum(row[key] for row in rows) for key in counts},
+                 **run, "load_before": load_before, "load_after": load_after})
     return rows
 
 
@@ -91,6 +91,8 @@ def main() -> None:
     parser.add_argument("--store", default=str(ROOT / "data" / "derived"))
     parser.add_argument("--reports", default=str(ROOT / "reports" / "noise"))
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--timings", default=str(ROOT / "benchmarks" / "results" / "bench_noise_sweep.csv"),
+                        help="where the wall times of the variants run go (default: %(default)s)")
     parser.add_argument("--only", nargs="+", metavar="NAME")
     parser.add_argument("--no-run", action="store_true")
     args = parser.parse_args()
@@ -111,8 +113,7 @@ def main() -> None:
                                        "failed": reasons}
         sweep.update(commit=git_commit(), machine=describe(), jobs=args.jobs,
                      last_run_wall_s=round(time.perf_counter() - total, 1), last_run=names)
-        write_rows(ROOT / "benchmarks" / "results" / "bench_noise_sweep.csv",
-                   wall_rows(sweep, reports, names, load_before, load_average()))
+        write_rows(Path(args.timings), wall_rows(sweep, reports, names, load_before, load_average()))
     for name in names:  # a variant run on its own (pipeline.py with its -P): its wall time from its run.json
         record = reports / name / "run.json"
         if "wall_s" not in sweep["variants"].get(name, {}) and record.is_file():

@@ -24,13 +24,18 @@ def sweep(tmp_path_factory):
                      "scan_1": ["noise.model=scan", "noise.scan.views=1"]}})
     reports = folder / "reports"
     subprocess.run([sys.executable, str(ROOT / "benchmarks" / "noise_sweep.py"), "--params", str(params),
-                    "--store", str(folder / "store"), "--reports", str(reports), "--jobs", "1"],
+                    "--store", str(folder / "store"), "--reports", str(reports), "--jobs", "1",
+                    "--timings", str(folder / "timings.csv")],
                    check=True, cwd=ROOT, capture_output=True, text=True)
     return params, reports
 
 
 def test_every_variant_is_reported_and_a_failed_scan_names_its_reason(sweep):
     _, reports = sweep
+    timings = pd.read_csv(reports.parent / "timings.csv").set_index("variant")  # not benchmarks/results/
+    assert list(timings.index) == ["sigma_0", "scan_4", "scan_1", "all"]
+    assert timings.loc["scan_1", "failed"] == 1 and timings.loc["all", "failed"] == 1
+    assert timings.loc["all", "computed"] == timings.loc[["sigma_0", "scan_4", "scan_1"], "computed"].sum() > 0
     meshes = pd.read_csv(reports / "meshes.csv")
     assert list(meshes["variant"]) == ["sigma_0", "scan_4", "scan_1"]
     by = meshes.set_index("variant")
