@@ -19,11 +19,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from geocage.reporting.report_sections import LABELS
 from geocage.reporting.tables import HAND_COLOURS, _pyplot, rates
 
 UNSEEN_MM = 10.0  # a scan's chosen centre this far from every scan point lies on invented surface
 HAND_ORDER = ("net", "hexapus", "two_finger", "schunk_sdh", "anthropomorphic")
 OBJECT_ORDER = ("dumbbells", "pony", "cup", "bunny")
+PAPER_SIGMA = 0.01  # the paper's noise, Table I's (params.yaml's noise.sigma)
 
 
 def load(folder: Path) -> dict:
@@ -85,12 +87,11 @@ def table1_agreement(data: dict) -> str:
     run's first samples) differ from those of Table I's ``results.csv`` for the same grasps;
     empty without that file or that variant."""
     meshes, grasps, table1 = data["meshes"], data["grasps"], data.get("table1")
-    paper = meshes[(meshes["model"] == "uniform") & (meshes["sigma"] == 0.01)]["variant"].unique()
+    paper = meshes[(meshes["model"] == "uniform") & (meshes["sigma"] == PAPER_SIGMA)]["variant"].unique()
     if table1 is None or len(paper) != 1:
         return ""
-    labels = ["object", "scale", "sample", "hand", "cage"]
-    ours = grasps[grasps["variant"] == paper[0]][labels + ["passed"]]
-    paired = ours.merge(table1[labels + ["passed"]], on=labels, suffixes=("", "_table1"), validate="one_to_one")
+    ours = grasps[grasps["variant"] == paper[0]][LABELS + ["passed"]]
+    paired = ours.merge(table1[LABELS + ["passed"]], on=LABELS, suffixes=("", "_table1"), validate="one_to_one")
     differ = int((paired["passed"] != paired["passed_table1"]).sum())
     if differ == 0:
         return (f"Uniform 1 % is the default run's noise: its {len(paired)} verdicts are those of Table I's "
@@ -118,7 +119,7 @@ def half_success(data: dict) -> pd.DataFrame:
         below = [sigma for sigma, r in sigmas if sigma > 0 and r < zero / 2]
         half_at = min(below) if below else np.nan
         above = [sigma for sigma, _ in sigmas if sigma < half_at] if below else []
-        row = {"cage": cage, "hand": hand, "zero": zero, "one": next((r for sg, r in sigmas if sg == 0.01), np.nan),
+        row = {"cage": cage, "hand": hand, "zero": zero, "one": next((r for sg, r in sigmas if sg == PAPER_SIGMA), np.nan),
                "half_at": half_at, "above_at": max(above) if above else np.nan,
                "largest": max(sg for sg, _ in sigmas) if sigmas else np.nan}
         for v in scans.index:
@@ -312,7 +313,7 @@ def _scope(data: dict) -> str:
 
 
 def render(data: dict) -> str:
-    sweep = data["sweep"]
+    sweep, agreement = data["sweep"], table1_agreement(data)
     return "\n".join([
         "# Noise as sensors make it",
         "",
@@ -330,7 +331,7 @@ def render(data: dict) -> str:
         "",
         success_table(data),
         "",
-        *([table1_agreement(data), ""] if table1_agreement(data) else []),
+        *([agreement, ""] if agreement else []),
         "Where success falls to half of its noiseless value (the first swept σ below half of σ = 0's), and "
         "success with the scans:",
         "",
