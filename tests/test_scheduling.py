@@ -125,3 +125,37 @@ def test_only_names_each_missing_input_in_the_run_and_the_dry_run(tmp_path, caps
     assert pipeline.main(common) == 1
     err = capsys.readouterr().err
     assert "not run scores[cup, 1, 1]: needs remesh[cup, 1], not cached" in err
+
+
+class KilledWorker(Exception):
+    """Stands for distributed's exception of that name (run.py knows it by its name)."""
+
+
+class _FakeCluster:
+    """An executor like a Dask cluster's: ``killer`` takes down every worker it runs on, and
+    ``bystander`` was held by such a worker once (distributed then gives up on it too)."""
+
+    def __init__(self, killer: str, bystander: str):
+        self.killer, self.bystander, self.submitted = killer, bystander, []
+
+    def submit(self, fn, spec, force):
+        import concurrent.futures as cf
+
+        future = cf.Future()
+        self.submitted.append(spec["name"])
+        if spec["name"] == self.killer or (spec["name"] == self.bystander and self.submitted.count(spec["name"]) == 1):
+            future.set_exception(KilledWorker(f"attempted to run task {spec['name']!r} on 2 different workers"))
+        else:
+            future.set_result({"status": "computed", "wall_time": 0.0, "warnings": []})
+        return future
+
+
+def test_a_task_a_cluster_gave_up_on_runs_again_alone_and_only_the_killer_fails(tmp_path):
+    tasks = [t for t in default_graph() if t.stage == "load"]
+    killer, bystander = tasks[0].name, tasks[1].name
+    cluster = _FakeCluster(killer, bystander)
+    report = run_graph(tasks, Store(tmp_path / "store"), executor=cluster, progress=False, log=lambda *_: None)
+    assert [name for name, _ in report.failed] == [killer]
+    assert "died every time the cluster ran it, alone too" in report.failed[0][1]
+    assert report.computed == {"load": len(tasks) - 1}  # the bystander too, on its second run
+    assert cluster.submitted.count(killer) == 2 and cluster.submitted.count(bystander) == 2

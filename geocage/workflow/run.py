@@ -234,6 +234,12 @@ def run_graph(tasks: list[Task], store: Store, *, force_stages: set[str] | None 
                 continue
             for future in sorted(done, key=lambda f: schedule.order[running[f].key]):
                 task = running.pop(future)
+                if _killed_worker(future) and task.key not in deaths.suspects:
+                    # distributed counts every task a dying worker held, not only the one that killed it:
+                    # which one it was shows when the task runs alone
+                    deaths.suspects.add(task.key)
+                    schedule.retry(task)
+                    continue
                 result = _result(future)
                 deaths.suspects.discard(task.key)
                 if result.get("disk_full"):  # stop: every further task would fail the same way
@@ -267,8 +273,9 @@ class _WorkerDeaths:
     out-of-memory killer). When the pool breaks, every task it was running is lost and
     becomes a suspect; a suspect runs again, alone, so that a worker that dies then died of it.
     A task that kills its worker ``MAX_LONE_DEATHS`` times alone fails with a message; the
-    rest of the run goes on. (A Dask cluster does this itself: distributed retries a task
-    whose worker died and gives up with KilledWorker, which :func:`_result` reports.)"""
+    rest of the run goes on. (On a Dask cluster distributed retries a task whose worker died
+    and gives up with KilledWorker, counting every task the worker held; such a task becomes a
+    suspect and runs again alone, and a KilledWorker then is its failure, :func:`_result`.)"""
 
     def __init__(self):
         self.suspects: set[str] = set()
@@ -293,16 +300,19 @@ def _pool_broke(future: cf.Future) -> bool:
     return not future.cancelled() and isinstance(future.exception(), BrokenProcessPool)
 
 
+def _killed_worker(future: cf.Future) -> bool:
+    """Whether a Dask cluster gave up on the task because the workers holding it died
+    (KilledWorker; the cluster's own exceptions are not importable here)."""
+    return not future.cancelled() and type(future.exception()).__name__ == "KilledWorker"
+
+
 def _result(future: cf.Future) -> dict:
-    """The task's result; a worker that died under it on a Dask cluster (KilledWorker) becomes
-    the task's failure, so the rest of the run goes on."""
-    try:
-        return future.result()
-    except Exception as error:  # noqa: BLE001  (the cluster's own exceptions are not importable here)
-        if type(error).__name__ == "KilledWorker":
-            return {"status": "failed", "error": f"its worker process died every time the cluster ran it "
-                                                  f"(distributed gave up: {error})"}
-        raise
+    """The task's result; a worker that died under it on a Dask cluster (KilledWorker), also
+    when it ran alone, becomes the task's failure, so the rest of the run goes on."""
+    if _killed_worker(future):
+        return {"status": "failed", "error": f"its worker process died every time the cluster ran it, alone too "
+                                              f"(distributed gave up: {future.exception()})"}
+    return future.result()
 
 
 class Terminated(KeyboardInterrupt):
