@@ -356,7 +356,9 @@ def _dask_executor(address: str, store: Store, stages: set[str]):
         client.close()
         return None, "\n".join([f"error: the Dask workers at {address} cannot run this experiment:",
                                 *(f"  {line}" for line in problems)])
-    return client, client.get_executor()
+    # impure: distributed names a pure call by its arguments, and a task submitted again (a
+    # suspect rerun alone after KilledWorker) would get back the failed future still held
+    return client, client.get_executor(pure=False)
 
 
 def _run(args, tasks, store: Store, force, executor):

@@ -141,3 +141,30 @@ def test_dask_workers_get_an_absolute_store_and_refuse_other_code_or_no_store(tm
         assert pipeline.main([*common, "--store", "rel/derived", "-P", "noise.sigma=0.02"]) == 2
         err = capsys.readouterr().err
         assert "cannot run this experiment" in err and err.count("worker tcp://") == 2
+
+
+_CALLS: list[str] = []
+
+
+def _count_call(name: str) -> int:
+    _CALLS.append(name)
+    return _CALLS.count(name)
+
+
+def test_a_task_submitted_again_to_a_dask_cluster_runs_again(tmp_path):
+    """run_graph submits a task again after a KilledWorker (to run it alone); a pure call of
+    the same arguments would be handed the failed future still held, without running."""
+    from distributed import LocalCluster
+
+    import pipeline
+    from geocage.workflow.cache import Store
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as local:
+        client, executor = pipeline._dask_executor(local.scheduler_address, Store(tmp_path / "store"), {"noise"})
+        try:
+            first = executor.submit(_count_call, "task")
+            assert first.result(timeout=30) == 1
+            again = executor.submit(_count_call, "task")  # while ``first`` is still held
+            assert again.result(timeout=30) == 2
+        finally:
+            client.close()
