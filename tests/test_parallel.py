@@ -162,9 +162,10 @@ def test_a_task_submitted_again_to_a_dask_cluster_runs_again(tmp_path):
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as local:
         client, executor = pipeline._dask_executor(local.scheduler_address, Store(tmp_path / "store"), {"noise"})
         try:
-            first = executor.submit(_count_call, "task")
+            name = str(tmp_path)  # a call of its own, also when the test runs again in this process
+            first = executor.submit(_count_call, name)
             assert first.result(timeout=30) == 1
-            again = executor.submit(_count_call, "task")  # while ``first`` is still held
+            again = executor.submit(_count_call, name)  # while ``first`` is still held
             assert again.result(timeout=30) == 2
         finally:
             client.close()
